@@ -1,0 +1,207 @@
+"""A summary of a parsed scene: camera, lights, counts, animation windows, warnings (`render-anim info`)."""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+from . import nodes as n
+
+
+def iter_nodes(roots: tuple[n.Object, ...]):  # noqa: ANN201 - a generator of (node, depth)
+    """Depth-first pre-order over objects, following instances into their definitions.
+    Iterative, so no scene can exhaust Python's recursion limit."""
+    stack = [(obj, 0) for obj in reversed(roots)]
+    while stack:
+        node, depth = stack.pop()
+        yield node, depth
+        stack.extend((child, depth + 1) for child in reversed(node.children))
+
+
+def first_camera(scene: n.Scene) -> n.Camera | None:
+    """The camera the renderer uses: the first one in scene order that is on."""
+    for node, _ in iter_nodes(scene.objects):
+        if isinstance(node, n.Camera) and node.on:
+            return node
+    return None
+
+
+def derived_fov(viewing: n.Viewing) -> tuple[float, float]:
+    """(horizontal, vertical) field of view in degrees; one value means square pixels."""
+    h = viewing.fov[0]
+    if len(viewing.fov) > 1:
+        return h, viewing.fov[1]
+    w, hres = viewing.resolution
+    v = 2.0 * math.degrees(math.atan(hres * math.tan(math.radians(h) / 2.0) / w))
+    return h, v
+
+
+def _material_kinds(material: n.Material, counts: Counter) -> None:
+    counts[material.keyword if type(material).__name__ != "TextureList" else "texture"] += 1
+    if isinstance(material, n.TextureList):
+        for m in material.items:
+            _material_kinds(m, counts)
+    elif isinstance(material, n.Checker):
+        for m in (material.even, material.odd):
+            if m is not None:
+                _material_kinds(m, counts)
+
+
+@dataclass(slots=True)
+class _Counts:
+    primitives: Counter = field(default_factory=Counter)
+    materials: Counter = field(default_factory=Counter)
+
+
+def count_objects(roots: tuple[n.Object, ...]) -> _Counts:
+    """Counts per primitive and material keyword, with every use of a definition counted
+    (memoised per shared node, so definitions used exponentially often stay cheap)."""
+    memo: dict[int, _Counts] = {}
+    # Post-order over the DAG without recursion.
+    stack: list[tuple[n.Object, bool]] = [(r, False) for r in roots]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in memo:
+            continue
+        if not done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in node.children if id(c) not in memo)
+            continue
+        counts = _Counts()
+        if isinstance(node, n.Primitive):
+            counts.primitives[node.keyword] += 1
+        elif isinstance(node, n.BuildingPart):
+            counts.primitives[node.keyword] += 1
+        for m in node.materials:
+            _material_kinds(m, counts.materials)
+        for child in node.children:
+            sub = memo[id(child)]
+            counts.primitives.update(sub.primitives)
+            counts.materials.update(sub.materials)
+        memo[id(node)] = counts
+    total = _Counts()
+    for r in roots:
+        total.primitives.update(memo[id(r)].primitives)
+        total.materials.update(memo[id(r)].materials)
+    return total
+
+
+def action_window(action: n.Action) -> tuple[float, float, float | None]:
+    """(start, end, period) of an action: the frames during which it changes. For an action that
+    repeats forever (times 0 after the original's truncation) `end` is one period after the start
+    and `period` is set; otherwise period is None."""
+    s, e = action.startframe, action.endframe
+    if not s < e:
+        s, e = 0.0, 1.0  # the original resets an empty window (quirk Q15)
+    times = int(action.times) if action.times >= 0 else 1
+    wait = max(action.wait, 0.0)
+    if "tumblepath" in action.kinds or times == 1:
+        return s, e, None
+    if times == 0:
+        return s, s + (e - s) + wait, (e - s) + wait
+    return s, s + times * (e - s) + (times - 1) * wait, None
+
+
+def _common_period(periods: list[float]) -> float:
+    """The least common multiple of the periods (as fractions); the largest one if that would
+    exceed 10,000 frames (incommensurate cycles have no useful common loop)."""
+    fracs = [Fraction(p).limit_denominator(1000) for p in periods]
+    result = fracs[0]
+    for f in fracs[1:]:
+        result = Fraction(math.lcm(result.numerator * f.denominator, f.numerator * result.denominator),
+                          result.denominator * f.denominator)
+        if result > 10_000:
+            return max(periods)
+    return float(result)
+
+
+def animation_window(scene: n.Scene) -> tuple[float, float, bool] | None:
+    """The frame window [start, end) the scene's animation spans and whether it loops, or None
+    for a static scene. For actions that repeat forever the window is one common cycle (the swing:
+    frames 0 to 24, as the thesis recorded it)."""
+    starts: list[float] = []
+    ends: list[float] = []
+    periods: list[float] = []
+    for node, _ in iter_nodes(scene.objects):
+        if isinstance(node, n.Animation) and node.on:
+            for a in node.actions:
+                s, e, period = action_window(a)
+                starts.append(s)
+                if period is None:
+                    ends.append(e)
+                else:
+                    periods.append(period)
+    if not starts:
+        return None
+    lo = min(starts)
+    hi = max(ends) if ends else -math.inf
+    if periods:
+        hi = max(hi, lo + _common_period(periods))
+    return lo, hi, bool(periods)
+
+
+def _vec(v: tuple) -> list[float]:
+    return [float(x) for x in v]
+
+
+def summarize(scene: n.Scene) -> dict[str, Any]:
+    """A JSON-ready summary of a parsed scene."""
+    cam = first_camera(scene)
+    camera: dict[str, Any] | None = None
+    if cam is not None and cam.viewing is not None:
+        v = cam.viewing
+        camera = {"type": v.keyword, "eye": _vec(v.eye), "lookat": _vec(v.lookat), "up": _vec(v.up),
+                  "fov_deg": list(derived_fov(v)), "resolution": list(v.resolution),
+                  "background": _vec(cam.background), "at": str(cam.loc)}
+    lights = []
+    animations = []
+    unsupported: Counter = Counter()
+    for node, _ in iter_nodes(scene.objects):
+        if isinstance(node, n.Light):
+            entry: dict[str, Any] = {"type": node.keyword, "luminance": node.luminance, "color": _vec(node.color),
+                                     "on": node.on, "at": str(node.loc)}
+            if isinstance(node, n.PointLight):
+                entry["position"] = _vec(node.position)
+            lights.append(entry)
+        elif isinstance(node, n.Animation):
+            animations.append({
+                "type": node.keyword, "at": str(node.loc), "on": node.on, "name": node.name,
+                "actions": [{"frames": [a.startframe, a.endframe], "times": a.times, "wait": a.wait,
+                             "kinds": list(a.kinds), "function": a.function.name,
+                             "window": [_json_float(x) for x in action_window(a)[:2]],
+                             "repeats_forever": action_window(a)[2] is not None} for a in node.actions],
+            })
+        if isinstance(node, n.BuildingPart):
+            unsupported["building system (parsed; no geometry yet)"] += 1
+        elif isinstance(node, (n.UrlProxy,)):
+            unsupported["url proxies (not fetched)"] += 1
+        for m in node.materials:
+            if isinstance(m, n.Shader):
+                unsupported["shader materials (rendered with a fallback until .bsl programs are supported)"] += 1
+    counts = count_objects(scene.objects)
+    window = animation_window(scene)
+    return {
+        "file": scene.path,
+        "preprocessor": scene.preprocessor,
+        "bytes": scene.source_bytes,
+        "camera": camera,
+        "lights": lights,
+        "primitives": dict(sorted(counts.primitives.items())),
+        "materials": dict(sorted(counts.materials.items())),
+        "animations": animations,
+        "frame_window": None if window is None else [window[0], window[1]],
+        "loops": bool(window and window[2]),
+        "unsupported": dict(unsupported),
+        "includes": list(scene.includes),
+        "warnings": [{"message": w.message, "file": w.loc.file, "line": w.loc.line, "column": w.loc.column,
+                      "category": w.category.__name__} for w in scene.warnings],
+    }
+
+
+def _json_float(x: float) -> float | str:
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return x

@@ -1,0 +1,187 @@
+"""The BSDL lexer: flex's rules from BSDLLex.l (longest match, then rule order) for lark.
+
+One compiled regex whose alternatives are ordered so that the first alternative that matches
+is also the longest flex match (see the comments at each alternative). Positions refer to the
+preprocessed text; `SourceMap` turns them into original file, line and column using the
+preprocessor's line markers.
+"""
+
+from __future__ import annotations
+
+import bisect
+import re
+from collections.abc import Iterator
+
+from lark import Token
+from lark.lexer import Lexer
+
+from .errors import Diagnostics, Loc, BSDLSyntaxError, read_source_line
+
+KEYWORDS = {"define": "DEFINE", "const": "CONST", "namespace": "NAMESPACE", "verbatim": "VERBATIM", "using": "USING"}
+PUNCTUATION = {
+    ",": "COMMA", ";": "SEMI", "(": "LPAR", ")": "RPAR", "{": "LBRACE", "}": "RBRACE",
+    "[": "LSQB", "]": "RSQB", "+": "PLUS", "-": "MINUS", "*": "STAR", "/": "SLASH",
+}  # fmt: skip
+
+_IDENT = r"[.:]?[0-9]*[A-Za-z_][A-Za-z0-9_]*(?:[.:][A-Za-z0-9_]+)*"
+_NUM = r"(?:[0-9]+\.[0-9]*(?:[eE][+-]?[0-9]+)?|\.[0-9]+(?:[eE][+-][0-9]+)?|[0-9]+(?:[eE][+-][0-9]+)?)"
+_ELEM = rf"(-?)[ \t]*({_NUM})"
+_TOKEN_RE = re.compile(
+    "|".join(
+        [
+            r"(?P<NL>\n)",
+            r"(?P<WS>[ \t\r\f\v]+)",
+            # A line marker exists only at the start of a line (checked in the loop).
+            r"(?P<HASH>\#[^\n]*)",
+            r"(?P<COMMENT>//[^\n]*)",
+            # Fast path: a literal vector of plain numbers is one token (most tokens of big scenes
+            # are vector components). Its value is exactly what the grammar would compute.
+            rf"(?P<VEC3>\[[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*\])",
+            r"(?P<PUNCT>[,;(){}\[\]+\-*/])",
+            # A signed exponent is always longer than the identifier prefix (`1e` of `1e-5`).
+            r"(?P<NUMEXP>(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)[eE][+-][0-9]+)",
+            # `X::` is longer than the identifier `X:`, so the scope prefix goes first.
+            rf"(?P<SCOPE>(?:{_IDENT})?::)",
+            # Identifiers before numbers: on equal length (`1e5`, `.5e3`) flex picks the identifier.
+            rf"(?P<IDENT>{_IDENT}[.:]?)",
+            r"(?P<NUMBER>(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][0-9]+)?)",
+            r'(?P<STRING>"[^"\n]*")',
+            r"(?P<OTHER>.)",
+        ]
+    )
+)
+_VEC3_GROUP = _TOKEN_RE.groupindex["VEC3"]  # 1-based index of VEC3; its inner groups follow
+_MARKER_RE = re.compile(r'#\s*(?:line\s+)?(\d+)(?:\s+"((?:[^"\\]|\\.)*)")?')
+
+
+class SourceMap:
+    """Maps lines of the preprocessed text back to (file, line) through the line markers."""
+
+    def __init__(self, main_file: str) -> None:
+        self.main_file = main_file
+        # Parallel arrays: from preprocessed line `starts[i]` on, line k is `files[i]`:`bases[i] + k - starts[i]`.
+        self.starts: list[int] = [1]
+        self.files: list[str] = [main_file]
+        self.bases: list[int] = [1]
+        self._lines: dict[str, list[str] | None] = {}
+
+    def add_marker(self, out_line: int, file: str | None, line: int) -> None:
+        """Record a marker: the preprocessed line after `out_line` is `line` of `file`."""
+        self.starts.append(out_line + 1)
+        self.files.append(file if file is not None else self.files[-1])
+        self.bases.append(line)
+
+    def locate(self, out_line: int, column: int = 1) -> Loc:
+        """The original position of a preprocessed line/column (column as in the output)."""
+        i = bisect.bisect_right(self.starts, out_line) - 1
+        return Loc(self.files[i], self.bases[i] + out_line - self.starts[i], column)
+
+    def exact(self, out_line: int, column: int, text: str | None) -> Loc:
+        """Like `locate`, but finds the token in the original line, since cpp removes comments
+        and squeezes blanks: the occurrence nearest the output column is taken."""
+        loc = self.locate(out_line, column)
+        if not text:
+            return loc
+        line = self.source_line(loc.file, loc.line)
+        if line is None:
+            return loc
+        best, start = None, line.find(text)
+        while start >= 0:
+            if best is None or abs(start + 1 - column) < abs(best + 1 - column):
+                best = start
+            start = line.find(text, start + 1)
+        if best is None:
+            return loc
+        return Loc(loc.file, loc.line, best + 1)
+
+    def source_line(self, file: str, line: int) -> str | None:
+        """Line `line` of original file `file` (cached)."""
+        if file not in self._lines:
+            try:
+                with open(file, "rb") as fh:
+                    data = fh.read()
+                try:
+                    text = data.decode("utf-8")
+                except UnicodeDecodeError:
+                    text = data.decode("latin-1")
+                self._lines[file] = text.split("\n")
+            except OSError:
+                self._lines[file] = None
+        lines = self._lines[file]
+        if lines is None or not 1 <= line <= len(lines):
+            return read_source_line(file, line)
+        return lines[line - 1].rstrip("\r")
+
+
+def _unescape_marker_name(name: str) -> str:
+    # cpp escapes backslashes and quotes in marker file names.
+    return re.sub(r"\\(.)", r"\1", name)
+
+
+def tokenize(text: str, source_map: SourceMap, diagnostics: Diagnostics) -> Iterator[Token]:
+    """Yield lark Tokens for the preprocessed `text`; line numbers are those of `text`."""
+    line = 1
+    line_start = 0
+    keywords = KEYWORDS
+    punctuation = PUNCTUATION
+    skipped: dict[str, int] = {}
+    for m in _TOKEN_RE.finditer(text):
+        kind = m.lastgroup
+        if kind == "WS" or kind == "COMMENT":
+            continue
+        if kind == "NL":
+            line += 1
+            line_start = m.end()
+            continue
+        start = m.start()
+        value = m.group()
+        if kind == "VEC3":
+            g = m.groups()
+            # groups: per element (sign, number); offset of the VEC3 group's inner groups
+            base = _VEC3_GROUP
+            tok = Token("VECTOR", value, start, line, start - line_start + 1)
+            tok.value = (
+                -float(g[base + 1]) if g[base] else float(g[base + 1]),
+                -float(g[base + 3]) if g[base + 2] else float(g[base + 3]),
+                -float(g[base + 5]) if g[base + 4] else float(g[base + 5]),
+            )
+            yield tok
+        elif kind == "PUNCT":
+            yield Token(punctuation[value], value, start, line, start - line_start + 1)
+        elif kind == "IDENT":
+            yield Token(keywords.get(value, "IDENT"), value, start, line, start - line_start + 1)
+        elif kind == "NUMBER" or kind == "NUMEXP":
+            yield Token("NUMBER", value, start, line, start - line_start + 1)
+        elif kind == "SCOPE":
+            yield Token("SCOPE", value[:-2], start, line, start - line_start + 1)
+        elif kind == "STRING":
+            yield Token("STRING", value[1:-1], start, line, start - line_start + 1)
+        elif kind == "HASH" and start == line_start:
+            marker = _MARKER_RE.match(value)
+            if marker:
+                name = marker.group(2)
+                source_map.add_marker(line, _unescape_marker_name(name) if name is not None else None, int(marker.group(1)))
+            # Other `#` lines (#pragma, #ident) carry nothing for us.
+        else:
+            # flex's catch-all rule: the original skipped these silently (`fov = 60;` is `fov 60;`).
+            char = value[0]
+            count = skipped.get(char, 0)
+            skipped[char] = count + 1
+            if count < 3:
+                loc = source_map.exact(line, start - line_start + 1, char)
+                diagnostics.warn(f"character {char!r} ignored (the original lexer skips it)", loc, BSDLSyntaxError)
+
+
+class BSDLLexer(Lexer):
+    """Adapter so lark's LALR parser pulls tokens from `tokenize`."""
+
+    __future_interface__ = 1
+
+    def __init__(self, lexer_conf) -> None:  # noqa: ANN001 - lark's signature
+        self.source_map: SourceMap | None = None
+        self.diagnostics: Diagnostics | None = None
+
+    def lex(self, lexer_state, parser_state) -> Iterator[Token]:  # noqa: ANN001
+        assert self.source_map is not None and self.diagnostics is not None
+        text = lexer_state.text
+        return tokenize(getattr(text, "text", text), self.source_map, self.diagnostics)

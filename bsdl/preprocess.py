@@ -1,0 +1,190 @@
+"""The C preprocessor stage: scene text through GNU cpp (as the original did) or pcpp.
+
+The original BOOGA piped every scene through /usr/bin/cpp. We run the same program when it is
+installed: it is exact (predefined `linux`/`unix`, GNU include rules) and fast (about 50 MB/s,
+where pure-Python pcpp manages about 0.4 MB/s). Where no cpp exists, pcpp (a real C99
+preprocessor library) takes over. Both emit line markers that the lexer uses to report
+positions in the original files.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc
+
+# Macro bombs (#define x2 x1 x1 ...) expand exponentially; refuse output beyond this size.
+MAX_OUTPUT_BYTES = 512 * 1024 * 1024
+CPP_TIMEOUT_S = 300.0
+# GNU cpp in its default gnu dialect predefines these; a Python preprocessor must add them.
+PREDEFINED_MACROS = {"linux": "1", "unix": "1", "__linux__": "1", "__unix__": "1"}
+
+_DIAG = re.compile(r"^(?P<file>.+?):(?P<line>\d+):(?:(?P<col>\d+):)? (?P<kind>fatal error|error|warning): (?P<msg>.*)$")
+
+
+@dataclass(frozen=True, slots=True)
+class PreprocessedSource:
+    """Preprocessor output with line markers, plus what produced it."""
+
+    text: str
+    main_file: str
+    search_path: tuple[str, ...]
+    engine: str
+
+
+def include_search_path(scene_file: str) -> tuple[str, ...]:
+    """Where `#include "x"` looks: the including file's folder first, then the scene's folder."""
+    return ("<folder of the including file>", str(Path(scene_file).parent or "."))
+
+
+def find_cpp() -> str | None:
+    """The GNU C preprocessor to use, or None (then pcpp is used)."""
+    override = os.environ.get("RENDER_ANIM_CPP")
+    if override is not None:
+        return override or None
+    return shutil.which("cpp")
+
+
+def preprocess(scene_file: str, diagnostics: Diagnostics, engine: str = "auto") -> PreprocessedSource:
+    """Run the scene file through the C preprocessor; `engine` is auto, cpp or pcpp."""
+    if not os.path.isfile(scene_file):
+        raise BSDLIncludeError(f"scene file not found: {scene_file}", Loc(scene_file, 0, 0))
+    cpp = find_cpp() if engine in ("auto", "cpp") else None
+    if engine == "cpp" and cpp is None:
+        raise BSDLPreprocessError("GNU cpp was requested but is not installed (apt-get install cpp)")
+    if cpp is not None:
+        return _run_cpp(cpp, scene_file, diagnostics)
+    return _run_pcpp(scene_file, diagnostics)
+
+
+def _decode(data: bytes) -> str:
+    # Scenes from 1996 are often Latin-1 (German comments); UTF-8 first, Latin-1 never fails.
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:
+    scene_dir = str(Path(scene_file).parent)
+    cmd = [cpp, "-x", "c", "-fdiagnostics-plain-output", "-fno-diagnostics-show-caret", "-I", scene_dir, scene_file]
+    search = include_search_path(scene_file)
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL)
+        assert proc.stdout is not None
+        chunks: list[bytes] = []
+        size = 0
+        try:
+            while chunk := proc.stdout.read(1 << 20):
+                size += len(chunk)
+                if size > MAX_OUTPUT_BYTES:
+                    proc.kill()
+                    raise BSDLLimitError(
+                        f"preprocessed scene exceeds {MAX_OUTPUT_BYTES >> 20} MiB (runaway macro expansion?)",
+                        Loc(scene_file, 0, 0),
+                    )
+                chunks.append(chunk)
+            proc.wait(timeout=CPP_TIMEOUT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        err.seek(0)
+        stderr = _decode(err.read())
+    first_error: BSDLPreprocessError | None = None
+    for line in stderr.splitlines():
+        m = _DIAG.match(line)
+        if not m:
+            continue
+        loc = Loc(m["file"], int(m["line"]), int(m["col"] or 1))
+        msg = m["msg"]
+        if m["kind"] == "warning":
+            diagnostics.warn(f"preprocessor: {msg}", loc, BSDLPreprocessError)
+        elif first_error is None:
+            first_error = _classify_cpp_error(msg, loc, search)
+    if first_error is not None:
+        raise first_error
+    if proc.returncode != 0:
+        raise BSDLPreprocessError(f"cpp failed (exit {proc.returncode}): {stderr.strip()[:500]}", Loc(scene_file, 0, 0))
+    return PreprocessedSource(_decode(b"".join(chunks)), scene_file, search, "cpp")
+
+
+def _classify_cpp_error(msg: str, loc: Loc, search: tuple[str, ...]) -> BSDLPreprocessError:
+    if "No such file or directory" in msg:
+        name = msg.split(":", 1)[0]
+        return BSDLIncludeError(
+            f"include file not found: {name}",
+            loc,
+            hint="searched: " + ", ".join(search),
+        )
+    if "nested depth" in msg or "#include nested" in msg:
+        return BSDLIncludeError("recursive #include (include nesting too deep)", loc, hint=msg)
+    return BSDLPreprocessError(msg, loc)
+
+
+class _Pcpp:
+    """pcpp configured like GNU cpp, reporting through our error types."""
+
+    def __init__(self, scene_file: str, diagnostics: Diagnostics) -> None:
+        import pcpp  # imported lazily: only needed where GNU cpp is missing
+
+        outer = self
+
+        class Preprocessor(pcpp.Preprocessor):
+            def on_error(self, file, line, msg):  # noqa: ANN001 - pcpp's signature
+                outer.errors.append(BSDLPreprocessError(msg, Loc(file or scene_file, line or 0, 1)))
+
+            def on_include_not_found(self, is_malformed, is_system_include, curdir, includepath):  # noqa: ANN001
+                # Report at the directive; pcpp gives no position here, so we find it below.
+                raise BSDLIncludeError(
+                    f"include file not found: {includepath}",
+                    outer._directive_loc(includepath),
+                    hint="searched: " + ", ".join(outer.search),
+                )
+
+        self.errors: list[BSDLPreprocessError] = []
+        self.scene_file = scene_file
+        self.search = include_search_path(scene_file)
+        self.pp = Preprocessor()
+        self.pp.line_directive = "#line"
+        for name, value in PREDEFINED_MACROS.items():
+            self.pp.define(f"{name} {value}")
+        self.pp.add_path(str(Path(scene_file).parent))
+        self.diagnostics = diagnostics
+
+    def _directive_loc(self, includepath: str) -> Loc:
+        source = getattr(self.pp, "source", None) or self.scene_file
+        try:
+            with open(source, "rb") as fh:
+                for number, raw in enumerate(fh, start=1):
+                    text = raw.decode("latin-1")
+                    if "#" in text and "include" in text and includepath in text:
+                        return Loc(source, number, text.index(includepath) + 1)
+        except OSError:
+            pass
+        return Loc(source, 0, 0)
+
+    def run(self) -> str:
+        with open(self.scene_file, "rb") as fh:
+            text = _decode(fh.read())
+        try:
+            self.pp.parse(text, self.scene_file)
+            out = io.StringIO()
+            self.pp.write(out)
+        except RecursionError:
+            raise BSDLIncludeError("recursive #include (include nesting too deep)", Loc(self.scene_file, 0, 0)) from None
+        if self.errors:
+            raise self.errors[0]
+        return out.getvalue()
+
+
+def _run_pcpp(scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:
+    runner = _Pcpp(scene_file, diagnostics)
+    return PreprocessedSource(runner.run(), scene_file, runner.search, "pcpp")

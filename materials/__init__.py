@@ -1,0 +1,1 @@
+"""BSDL materials (matte, phong, whitted, ...) mapped to Mitsuba BSDF dicts (later issue)."""
