@@ -31,7 +31,7 @@ from .errors import (
     Loc,
 )
 from .keywords import GLOBAL, KEYWORDS, THREE_D, AttrSpec, KeywordSpec
-from .lexer import SourceMap
+from .lexer import SourceMap, literal_separator_offset
 from .signatures import TYPE_NAMES, Signature, convert, count_message
 from .transforms_parse import from_rows, rotation, rotation_x, rotation_y_booga, rotation_z, scaling, then, translation
 from .values import BUILTINS, Builtin, Drand48, ExpressionError, Value, binary, make_vector, negate, type_name
@@ -86,14 +86,23 @@ class Scope:
 
 @dataclass(slots=True)
 class Head:
+    """A reduced specifier name with its parameters. `loc` is the fast position (cpp squeezes
+    blanks, so its column may be a little off); warnings use the exact `where`."""
+
     written: str
     namespace: str | None
     entry: Entry | None
     loc: Loc
     params: list[Value]
-    param_locs: list[Loc]
+    param_tokens: list[Token]
+    token: Token
+    builder: SceneBuilder
     lookup_error: str | None = None
     suggestion: str | None = None
+
+    @property
+    def where(self) -> Loc:
+        return self.builder.loc(self.token)
 
 
 class SymbolTable:
@@ -122,9 +131,13 @@ def _ns_label(namespace: str) -> str:
 class SceneBuilder(Transformer):
     """The lark callbacks. One instance per parse (it holds the scopes and the symbol table)."""
 
-    def __init__(self, source_map: SourceMap, diagnostics: Diagnostics, scene_file: str,
-                 table: SymbolTable | None = None, proxy_stack: tuple[str, ...] = ()) -> None:
+    def __init__(self) -> None:
         super().__init__(visit_tokens=False)
+        self.reset(SourceMap("<none>"), Diagnostics(), "<none>")
+
+    def reset(self, source_map: SourceMap, diagnostics: Diagnostics, scene_file: str,
+              table: SymbolTable | None = None, proxy_stack: tuple[str, ...] = ()) -> None:
+        """Start a new parse (lark binds the callbacks once, so the builder is reused)."""
         self.source_map = source_map
         self.diagnostics = diagnostics
         self.scene_file = scene_file
@@ -140,12 +153,22 @@ class SceneBuilder(Transformer):
     # ------------------------------------------------------------------ locations and reports
 
     def loc(self, token: Token) -> Loc:
+        """Exact original position of a token (for messages)."""
         return self.source_map.exact(token.line, token.column, str(token))
+
+    def fast_loc(self, token: Token) -> Loc:
+        """Original file and line of a token, column as in the preprocessed text (for nodes)."""
+        return self.source_map.locate(token.line, token.column)
 
     def warn(self, message: str, loc: Loc, category: type[BSDLError] = BSDLError, hint: str | None = None) -> None:
         if self.scopes[-1].dead:
             return
         self.diagnostics.warn(message, loc, category, hint)
+
+    def warn_at(self, message: str, item: Item | n.Node, category: type[BSDLError] = BSDLError,
+                hint: str | None = None) -> None:
+        """Warn at a built item or node, finding the exact column of its keyword."""
+        self.warn(message, self.source_map.refine(item.loc, item.keyword), category, hint)
 
     # ------------------------------------------------------------------------------ names
 
@@ -184,7 +207,10 @@ class SceneBuilder(Transformer):
             if ident in KEYWORDS:
                 return f"'{ident}' is a 3D keyword: add 'using 3D;' at the top of the scene, or write 3D::{ident}"
         if not include_constants:
-            pool = {p for p in pool if not isinstance(self.table.entries.get((ns, p)), ConstantEntry)}
+            # Suggest only things that can be specifiers (not constants or functions).
+            pool = {p for p in pool
+                    if not isinstance(self.table.entries.get((ns, p)) or self.table.entries.get((GLOBAL, p)),
+                                      (ConstantEntry, Builtin))}
         close = difflib.get_close_matches(ident, sorted(pool), n=1, cutoff=0.6)
         return f"did you mean '{close[0]}'?" if close else None
 
@@ -262,6 +288,9 @@ class SceneBuilder(Transformer):
         close = difflib.get_close_matches(ident, pool, n=1, cutoff=0.6)
         return f"did you mean '{close[0]}'?" if close else None
 
+    def call_literal(self, children: list) -> Value:
+        return self.call([children[0], None, *[x for v in children[1].value for x in (v, None)]])
+
     def call(self, children: list) -> Value:
         scope_prefix, ident = children[0]
         args = children[2:-1:2]
@@ -298,21 +327,23 @@ class SceneBuilder(Transformer):
 
     def head_value(self, children: list) -> Head:
         (_, ident) = children[0]
-        return self._open(children[0], [children[1]], [self.loc(ident)])
+        return self._open(children[0], [children[1]], [ident])
 
     def head_list(self, children: list) -> Head:
-        values = children[2:-1:2]
-        seps = children[1:-1:2]
-        return self._open(children[0], values, [self.loc(s) for s in seps])
+        return self._open(children[0], children[2:-1:2], children[1:-1:2])
 
-    def _open(self, name: tuple[str | None, Token], params: list[Value], param_locs: list[Loc]) -> Head:
+    def head_literal(self, children: list) -> Head:
+        token = children[1]
+        return self._open(children[0], list(token.value), [token] * len(token.value))
+
+    def _open(self, name: tuple[str | None, Token], params: list[Value], param_tokens: list[Token]) -> Head:
         scope_prefix, ident = name
         written = str(ident)
-        loc = self.loc(ident)
+        loc = self.fast_loc(ident)
         if len(self.scopes) > MAX_NESTING:
-            raise BSDLLimitError(f"blocks nested more than {MAX_NESTING} deep", loc)
+            raise BSDLLimitError(f"blocks nested more than {MAX_NESTING} deep", self.loc(ident))
         entry, found_ns, searched = self._lookup(scope_prefix, written, len(self.scopes) > 1)
-        head = Head(written, found_ns, entry, loc, params, param_locs)
+        head = Head(written, found_ns, entry, loc, params, param_tokens, ident, self)
         if entry is None:
             head.lookup_error = f"unknown specifier {written} in namespaces {searched}"
             head.suggestion = self._suggest(written, scope_prefix)
@@ -323,7 +354,7 @@ class SceneBuilder(Transformer):
             block_ns = found_ns
         self.scopes.append(Scope(block_ns, written, entry, self.scopes[-1].dead or entry is None))
         if entry is None and scope_prefix is None and self.scopes[-2].namespace == GLOBAL and written in KEYWORDS:
-            self.missing_using.append(loc)
+            self.missing_using.append(head.where)
         return head
 
     # ------------------------------------------------------------------------------ bodies
@@ -349,12 +380,12 @@ class SceneBuilder(Transformer):
         body: list[Item] = children[1]
         self.scopes.pop()
         if head.entry is None:
-            self.warn(head.lookup_error or "unknown specifier", head.loc, BSDLNameError, hint=head.suggestion)
+            self.warn(head.lookup_error or "unknown specifier", head.where, BSDLNameError, hint=head.suggestion)
             return None
         try:
             return self._make(head, body)
         except _Rejected as rejected:
-            self.warn(rejected.message, rejected.loc or head.loc, rejected.category, hint=rejected.hint)
+            self.warn(rejected.message, rejected.loc or head.where, rejected.category, hint=rejected.hint)
             return None
 
     # ------------------------------------------------------------------------------ top level
@@ -410,7 +441,7 @@ class SceneBuilder(Transformer):
             elif item.role == "name":
                 continue  # a top-level `name` names the world; no rendering effect
             else:
-                self.warn(f"{item.keyword} is not an object and is ignored at top level", item.loc, BSDLStructureError,
+                self.warn_at(f"{item.keyword} is not an object and is ignored at top level", item, BSDLStructureError,
                           hint="textures and transforms belong inside an object's block")
         return objects
 
@@ -427,9 +458,9 @@ class SceneBuilder(Transformer):
         if isinstance(entry, Definition):
             return self._use_definition(head, entry, body)
         if isinstance(entry, ConstantEntry):
-            raise _Rejected(f"{head.written} is a constant, not a specifier", head.loc, BSDLStructureError)
+            raise _Rejected(f"{head.written} is a constant, not a specifier", head.where, BSDLStructureError)
         if isinstance(entry, Builtin):
-            raise _Rejected(f"{head.written} is a function, not a specifier", head.loc, BSDLStructureError)
+            raise _Rejected(f"{head.written} is a function, not a specifier", head.where, BSDLStructureError)
         raise AssertionError(entry)
 
     def _attribute(self, head: Head, spec: AttrSpec, params: list[Value], body: list[Item]) -> Item:
@@ -441,7 +472,7 @@ class SceneBuilder(Transformer):
             if spec.block is not None and child.role in wanted[spec.block]:
                 items.append(child)
             else:
-                self.warn(f"{child.keyword} is not accepted inside {head.written}", child.loc, BSDLStructureError)
+                self.warn_at(f"{child.keyword} is not accepted inside {head.written}", child, BSDLStructureError)
         if spec.block is None and body:
             pass  # already reported above
         return Item("attr", spec.name, head.written, head.loc, tuple(params), items)
@@ -449,7 +480,7 @@ class SceneBuilder(Transformer):
     def _use_definition(self, head: Head, d: Definition, body: list[Item]) -> Item | None:
         if head.params:
             raise _Rejected(f"specifier {head.written}: 0 parameter(s) required, {len(head.params)} provided",
-                            head.loc, BSDLTypeError, hint=f"{head.written} is defined at {d.loc}; uses take no parameters")
+                            head.where, BSDLTypeError, hint=f"{head.written} is defined at {d.loc}; uses take no parameters")
         if d.role == "object":
             state = _Children(self, head.written, frozenset({"material", "transform", "name"}), 0, {})
             state.take(body)
@@ -464,7 +495,7 @@ class SceneBuilder(Transformer):
                 value = replace(value, transform=then(value.transform, state.transform))
             return Item("material", value, head.written, head.loc)
         if body:
-            self.warn(f"{head.written} takes no block here", head.loc, BSDLStructureError)
+            self.warn(f"{head.written} takes no block here", head.where, BSDLStructureError)
         return Item(d.role, d.value, head.written, head.loc)
 
 
@@ -489,7 +520,7 @@ def _check_params(head: Head, keyword: str, signatures: tuple[Signature, ...], i
     fitting = [(s, slots) for s, slots in fitting if slots is not None]
     if not fitting:
         hint = "; ".join("signature: " + s.describe(keyword) for s in signatures)
-        raise _Rejected(count_message(keyword, signatures, count), head.loc, BSDLTypeError, hint)
+        raise _Rejected(count_message(keyword, signatures, count), head.where, BSDLTypeError, hint)
     first_error: _Rejected | None = None
     for sig, slots in fitting:
         converted: list[Value] = []
@@ -515,9 +546,16 @@ def _check_params(head: Head, keyword: str, signatures: tuple[Signature, ...], i
 
 
 def _param_loc(head: Head, index: int) -> Loc:
-    if index < len(head.param_locs):
-        return head.param_locs[index]
-    return head.loc
+    """Where parameter `index` is: at its separator ('(' or ','), or the name for a single value."""
+    if index < len(head.param_tokens):
+        token = head.param_tokens[index]
+        loc = head.builder.loc(token)
+        if token.type == "PARAMS":
+            # One token holds the whole literal list: find the separator before element `index`.
+            offset = literal_separator_offset(str(token), index)
+            return Loc(loc.file, loc.line, loc.column + offset)
+        return loc
+    return head.where
 
 
 class _Children:
@@ -565,7 +603,7 @@ class _Children:
                     self.actions.append(child.value)
             else:
                 what = {"attr": f"attribute {child.keyword}"}.get(role, f"{role} {child.keyword}")
-                self.builder.warn(f"{what} is not accepted inside {self.keyword}", child.loc, BSDLStructureError,
+                self.builder.warn_at(f"{what} is not accepted inside {self.keyword}", child, BSDLStructureError,
                                   hint=_accepts_text(self.keyword, self.accepts, self.attr_specs))
         if self.max_objects is not None and len(self.objects) > self.max_objects:
             if self.max_objects == 0:
@@ -574,8 +612,8 @@ class _Children:
                 dropped = self.objects[: -self.max_objects]
                 for obj in dropped:
                     # Quirk Q13: a second object silently replaced the first in the original.
-                    self.builder.warn(f"{self.keyword} holds {self.max_objects} object(s); this one is replaced "
-                                      "by a later one", obj.loc, BSDLStructureError,
+                    self.builder.warn_at(f"{self.keyword} holds {self.max_objects} object(s); this one is replaced "
+                                         "by a later one", obj, BSDLStructureError,
                                       hint="wrap several objects in a list { ... }")
                 self.objects = self.objects[-self.max_objects:]
 
@@ -666,7 +704,7 @@ def _transform(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _
         m = translation(p[0])
     elif name == "scale":
         if any(abs(x) < 1e-12 for x in p[0]):
-            b.warn("scale with a zero component makes the object flat (singular transform)", head.loc, BSDLValueError)
+            b.warn("scale with a zero component makes the object flat (singular transform)", head.where, BSDLValueError)
         m = scaling(p[0])
     elif name == "rotate":
         r = rotation(p[0], p[1])
@@ -682,7 +720,7 @@ def _transform(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _
     elif name == "matrix":
         r = from_rows(p[0])
         if r is None:
-            raise _Rejected("specifier matrix: singular transformation matrix", head.loc)
+            raise _Rejected("specifier matrix: singular transformation matrix", head.where)
         m = r
     else:
         m = state.transform
@@ -706,7 +744,7 @@ def _unit_interval(b: SceneBuilder, state: _Children, name: str, default: float)
         return default
     value = item.values[0]
     if not 0.0 <= value <= 1.0:
-        b.warn(f"set {name} within [0..1]", item.loc, BSDLValueError)
+        b.warn(f"set {name} within [0..1]", b.source_map.refine(item.loc, item.keyword), BSDLValueError)
         return default
     return value
 
@@ -717,7 +755,7 @@ def _specpow(b: SceneBuilder, state: _Children, default: int) -> int:
         return default
     value = item.values[0]
     if value < 1 or value != int(value):
-        b.warn(f'failed constraint "integer >= 1" for 1. argument of specpow (got {value:g})', item.loc, BSDLValueError)
+        b.warn(f'failed constraint "integer >= 1" for 1. argument of specpow (got {value:g})', b.source_map.refine(item.loc, item.keyword), BSDLValueError)
         return default
     return int(value)
 
@@ -760,10 +798,10 @@ def _checker(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Ch
         item = state.attr(name)
         if item is None or not item.items:
             b.warn(f"checker without {name} texture (the original crashes when a ray hits such a cell)",
-                   head.loc, BSDLStructureError)
+                   head.where, BSDLStructureError)
             return None
         if len(item.items) > 1:
-            b.warn(f"{name} takes one texture; the last one is used", item.loc, BSDLStructureError)
+            b.warn(f"{name} takes one texture; the last one is used", b.source_map.refine(item.loc, item.keyword), BSDLStructureError)
         return item.items[-1].value
 
     node = n.Checker(head.written, head.loc, even=side("even"), odd=side("odd"), **_material_base(state))
@@ -807,7 +845,7 @@ def _polygonmapper(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, stat
                BSDLValueError)
     fields = dict(zip(("xratio", "yratio", "beta", "displacement", "normal"), p[1:]))
     if state.attr("ambient") is None:
-        b.warn("polygonmapper without ambient: the original left it uninitialised; using [0,0,0]", head.loc)
+        b.warn("polygonmapper without ambient: the original left it uninitialised; using [0,0,0]", head.where)
     node = n.PolygonMapper(head.written, head.loc, image=image, image_path=path,
                            ambient=_color_attr(state, "ambient", (0.0, 0.0, 0.0)),
                            specular=_color_attr(state, "specular", (0.0, 0.0, 0.0)),
@@ -825,7 +863,7 @@ def _viewing(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Ch
     fov: tuple[float, ...] = (45.0,)
     if fov_item is not None:
         if any(v <= 0 for v in fov_item.values):
-            b.warn("fov must be > 0 degrees", fov_item.loc, BSDLValueError)
+            b.warn("fov must be > 0 degrees", b.source_map.refine(fov_item.loc, fov_item.keyword), BSDLValueError)
         else:
             fov = tuple(fov_item.values)
     resolution = (512, 512)
@@ -833,9 +871,9 @@ def _viewing(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Ch
     if res_item is not None:
         w, h = res_item.values
         if w != int(w) or h != int(h):
-            b.warn("non-integer resolution, rounded", res_item.loc, BSDLValueError)
+            b.warn("non-integer resolution, rounded", b.source_map.refine(res_item.loc, res_item.keyword), BSDLValueError)
         if round(w) < 1 or round(h) < 1:
-            b.warn("resolution must be at least 1x1", res_item.loc, BSDLValueError)
+            b.warn("resolution must be at least 1x1", b.source_map.refine(res_item.loc, res_item.keyword), BSDLValueError)
         else:
             resolution = (int(round(w)), int(round(h)))
     eye = _attr_value(state, "eye", (0.0, -8.0, 0.0))
@@ -843,9 +881,9 @@ def _viewing(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Ch
     up = _attr_value(state, "up", (0.0, 0.0, 1.0))
     view = _sub(lookat, eye)
     if _length(view) < EPS:
-        b.warn("eye and lookat coincide: no view direction", head.loc, BSDLValueError)
+        b.warn("eye and lookat coincide: no view direction", head.where, BSDLValueError)
     elif _length(up) < EPS or _length(_cross(view, up)) < EPS * _length(view) * _length(up):
-        b.warn("up is parallel to the view direction", head.loc, BSDLValueError)
+        b.warn("up is parallel to the view direction", head.where, BSDLValueError)
     node = n.Viewing(head.written, head.loc, eye=eye, lookat=lookat, up=up, fov=fov, resolution=resolution,
                      eyesep=_attr_value(state, "eyesep", 1.0), name=state.name)
     return Item("viewing", node, head.written, head.loc)
@@ -860,7 +898,7 @@ def _camera(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Chi
     viewing = state.viewings[-1] if state.viewings else n.Viewing("perspective", head.loc)
     if state.transform_given:
         b.warn("transforms on a camera have no effect in the original (it reads only eye, lookat and up); "
-               "render-anim applies them unless --compat booga", head.loc)
+               "render-anim applies them unless --compat booga", head.where)
     node = n.Camera(head.written, head.loc, viewing=viewing, background=_attr_value(state, "background", (0.0, 0.0, 0.0)),
                     on=state.flag("on", "off", True), **_common(state))
     return _obj(head, node)
@@ -877,7 +915,7 @@ def _light(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Chil
         item = state.attr("radius")
         if item is not None:
             if item.values[0] < EPS:
-                b.warn("pointLight radius below 1e-5 ignored", item.loc, BSDLValueError)
+                b.warn("pointLight radius below 1e-5 ignored", b.source_map.refine(item.loc, item.keyword), BSDLValueError)
             else:
                 radius = item.values[0]
         node: n.Light = n.PointLight(head.written, head.loc, position=_attr_value(state, "position", (0.0, 0.0, 0.0)),
@@ -909,7 +947,7 @@ def _cylinder(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _C
     if p[0] < EPS:
         raise _Rejected("specifier cylinder: degenerate cylinder (radius < 1e-5)", _param_loc(head, 0))
     if _length(_sub(p[1], p[2])) < EPS:
-        b.warn("degenerate cylinder: start and end coincide", head.loc, BSDLValueError)
+        b.warn("degenerate cylinder: start and end coincide", head.where, BSDLValueError)
     node = n.Cylinder(head.written, head.loc, radius=p[0], start=p[1], end=p[2],
                       closed=state.flag("close", "open", False), **_prim(state))
     return _obj(head, node)
@@ -920,11 +958,11 @@ def _cone(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
     r0, start, r1, end = p
     closed = state.flag("close", "open", False)
     if abs(r0 - r1) < EPS:
-        b.warn("cone with equal radii: a cylinder is made instead", head.loc, BSDLValueError)
+        b.warn("cone with equal radii: a cylinder is made instead", head.where, BSDLValueError)
         node: n.Object = n.Cylinder("cylinder", head.loc, radius=r0, start=start, end=end, closed=closed, **_prim(state))
         return _obj(head, node)
     if max(r0, r1) < EPS or r0 < 0 or r1 < 0:
-        raise _Rejected("specifier cone: degenerate cone", head.loc)
+        raise _Rejected("specifier cone: degenerate cone", head.where)
     node = n.Cone(head.written, head.loc, start_radius=r0, start=start, end_radius=r1, end=end, closed=closed,
                   **_prim(state))
     return _obj(head, node)
@@ -957,7 +995,7 @@ def _triangle(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _C
         verts, normals = (p[0], p[1], p[2]), None
     face = _cross(_sub(verts[1], verts[0]), _sub(verts[2], verts[0]))
     if _length(face) < EPS * EPS:
-        raise _Rejected("specifier triangle: degenerate triangle", head.loc)
+        raise _Rejected("specifier triangle: degenerate triangle", head.where)
     if normals is not None:
         avg = tuple(sum(nrm[i] for nrm in normals) for i in range(3))
         if sum(a * f for a, f in zip(avg, face)) < 0:
@@ -984,7 +1022,7 @@ def _holes(b: SceneBuilder, head: Head, state: _Children) -> tuple:
 def _polygon(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
     verts = _clean_ring(b, head, p, "specifier polygon", head.loc)
     if len(verts) < 3:
-        raise _Rejected("specifier polygon: fewer than 3 distinct vertices", head.loc)
+        raise _Rejected("specifier polygon: fewer than 3 distinct vertices", head.where)
     return _obj(head, n.Polygon(head.written, head.loc, vertices=verts, holes=_holes(b, head, state), **_prim(state)))
 
 
@@ -992,7 +1030,7 @@ def _polygon(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Ch
 def _polyextrude(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
     verts = _clean_ring(b, head, p[1:], "specifier polyextrude", head.loc)
     if len(verts) < 3:
-        raise _Rejected("specifier polyextrude: fewer than 3 distinct vertices", head.loc)
+        raise _Rejected("specifier polyextrude: fewer than 3 distinct vertices", head.where)
     node = n.PolyExtrude(head.written, head.loc, height=p[0], vertices=verts, holes=_holes(b, head, state),
                          **_prim(state))
     return _obj(head, node)
@@ -1008,7 +1046,7 @@ def _text(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
         if item.values[0] in FONTS:
             font = item.values[0]
         else:
-            b.warn(f"unknown font {item.values[0]!r}, font unchanged", item.loc, BSDLValueError,
+            b.warn(f"unknown font {item.values[0]!r}, font unchanged", b.source_map.refine(item.loc, item.keyword), BSDLValueError,
                    hint="fonts: " + ", ".join(FONTS))
     node = n.Text(head.written, head.loc, height=p[0], radius=p[1], text=p[2], font=font, **_prim(state))
     return _obj(head, node)
@@ -1022,7 +1060,7 @@ def _beziercurve(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state:
 @builds("interpolationcurve")
 def _interpolationcurve(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
     if len(p) < 3:
-        raise _Rejected("specifier interpolationcurve: at least 2 points required", head.loc, BSDLTypeError)
+        raise _Rejected("specifier interpolationcurve: at least 2 points required", head.where, BSDLTypeError)
     return _obj(head, n.InterpolationCurve(head.written, head.loc, radius=p[0], points=tuple(p[1:]), **_prim(state)))
 
 
@@ -1062,7 +1100,7 @@ def _nurbs(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Chil
                    vectors=tuple(vectors.values) if vectors else (), weights=tuple(weights.values) if weights else (),
                    **_nurbs_eval(b, state), **_prim(state))
     if not node.uknots or not node.vectors:
-        b.warn("nurbs without uknots or vectors: the NURBS is invalid", head.loc, BSDLValueError)
+        b.warn("nurbs without uknots or vectors: the NURBS is invalid", head.where, BSDLValueError)
     return _obj(head, node)
 
 
@@ -1073,11 +1111,11 @@ def _nurbs_shape(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state:
         item = state.attr(name)
         if item is None:
             if name in spec.attrs:
-                b.warn(f"{spec.name} without {name} curve", head.loc, BSDLStructureError)
+                b.warn(f"{spec.name} without {name} curve", head.where, BSDLStructureError)
             return None
         found = [c.value for c in item.items if isinstance(c.value, n.Nurbs)]
         if not found:
-            b.warn(f"{name} needs a nurbs curve", item.loc, BSDLStructureError)
+            b.warn(f"{name} needs a nurbs curve", b.source_map.refine(item.loc, item.keyword), BSDLStructureError)
             return None
         return found[-1]
 
@@ -1108,7 +1146,7 @@ def _grid(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
     if spec.name == "triangleList":
         bad = [o for o in state.objects if not isinstance(o, n.Triangle)]
         for o in bad:
-            b.warn(f"triangleList accepts only triangle objects, not {o.keyword}", o.loc, BSDLStructureError)
+            b.warn_at(f"triangleList accepts only triangle objects, not {o.keyword}", o, BSDLStructureError)
         objs = tuple(o for o in state.objects if isinstance(o, n.Triangle))
         return _obj(head, n.TriangleList(head.written, head.loc, items=objs, resolution=res, **_common(state)))
     return _obj(head, n.Grid(head.written, head.loc, items=tuple(state.objects), resolution=res, **_common(state)))
@@ -1123,7 +1161,7 @@ def _lod(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Childr
 @builds("multiobject")
 def _multiobject(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
     if len(p) % 2:
-        raise _Rejected("specifier multiobject: parameters come in (count, offset) pairs", head.loc, BSDLTypeError,
+        raise _Rejected("specifier multiobject: parameters come in (count, offset) pairs", head.where, BSDLTypeError,
                         hint="signature: multiobject (Real n1, Vector3D d1 [, Real n2, Vector3D d2 ...])")
     replicas: list[tuple[int, n.Vec3]] = []
     for i in range(0, len(p), 2):
@@ -1174,7 +1212,7 @@ def _file(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
 
 @builds("url")
 def _url(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    b.warn(f"url {p[0]}: network proxies are not fetched; it renders nothing", head.loc, BSDLUnsupportedError)
+    b.warn(f"url {p[0]}: network proxies are not fetched; it renders nothing", head.where, BSDLUnsupportedError)
     return _obj(head, n.UrlProxy(head.written, head.loc, url=p[0], **_common(state)))
 
 
@@ -1234,12 +1272,12 @@ def _action(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Chi
 def _curve(b: SceneBuilder, item: Item) -> n.CurveRef | None:
     curves = [c.value for c in item.items if isinstance(c.value, (n.Nurbs, n.InterpolationCurve))]
     if not curves:
-        b.warn(f"{item.keyword} needs one nurbs \"curve\" or interpolationcurve in its block", item.loc,
+        b.warn(f"{item.keyword} needs one nurbs \"curve\" or interpolationcurve in its block", b.source_map.refine(item.loc, item.keyword),
                BSDLStructureError)
         return None
     curve = curves[-1]
     if isinstance(curve, n.Nurbs) and curve.kind != "curve":
-        b.warn(f'{item.keyword}: nurbs must be of type "curve"', item.loc, BSDLStructureError)
+        b.warn(f'{item.keyword}: nurbs must be of type "curve"', b.source_map.refine(item.loc, item.keyword), BSDLStructureError)
         return None
     return n.CurveRef(curve)
 
@@ -1249,10 +1287,10 @@ def _animation(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _
     objects = tuple(state.objects)
     if spec.name == "morph" and len(objects) > 2:
         for o in objects[2:]:
-            b.warn("morph takes two objects (FROM and TO); this one is ignored", o.loc, BSDLStructureError)
+            b.warn_at("morph takes two objects (FROM and TO); this one is ignored", o, BSDLStructureError)
         objects = objects[:2]
     if not objects:
-        b.warn(f"{spec.name} without an object animates nothing", head.loc, BSDLStructureError)
+        b.warn(f"{spec.name} without an object animates nothing", head.where, BSDLStructureError)
     if state.transform_given and spec.name not in ("cycle", "morph"):
         # Quirk Q7: the animation matrix replaces the node's own transform (kept only when off).
         b.warn(f"a transform on {spec.name} is replaced by the animation (wrap the {spec.name} in a list to keep it)",

@@ -26,6 +26,9 @@ PUNCTUATION = {
 _IDENT = r"[.:]?[0-9]*[A-Za-z_][A-Za-z0-9_]*(?:[.:][A-Za-z0-9_]+)*"
 _NUM = r"(?:[0-9]+\.[0-9]*(?:[eE][+-]?[0-9]+)?|\.[0-9]+(?:[eE][+-][0-9]+)?|[0-9]+(?:[eE][+-][0-9]+)?)"
 _ELEM = rf"(-?)[ \t]*({_NUM})"
+_VEC_TEXT = rf"\[[ \t]*-?[ \t]*{_NUM}[ \t]*(?:,[ \t]*-?[ \t]*{_NUM}[ \t]*){{1,2}}\]"
+_LIT_ELEM = rf'(?:-?[ \t]*{_NUM}|{_VEC_TEXT}|"[^"\n]*")'
+_LIT_ITEM = re.compile(rf'[ \t]*(?:(-?)[ \t]*({_NUM})|(\[[^\]]*\])|"([^"\n]*)")[ \t]*(?:,|\))')
 _TOKEN_RE = re.compile(
     "|".join(
         [
@@ -36,6 +39,9 @@ _TOKEN_RE = re.compile(
             r"(?P<COMMENT>//[^\n]*)",
             # Fast path: a literal vector of plain numbers is one token (most tokens of big scenes
             # are vector components). Its value is exactly what the grammar would compute.
+            # Fast path: `(a, b, ...)` of two or more literal numbers, vectors or strings: the whole
+            # parameter list of most specifiers in big scenes, as one token.
+            rf"(?P<PARAMS>\([ \t]*{_LIT_ELEM}[ \t]*(?:,[ \t]*{_LIT_ELEM}[ \t]*)+\))",
             rf"(?P<VEC3>\[[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*\])",
             r"(?P<PUNCT>[,;(){}\[\]+\-*/])",
             # A signed exponent is always longer than the identifier prefix (`1e` of `1e-5`).
@@ -79,20 +85,19 @@ class SourceMap:
     def exact(self, out_line: int, column: int, text: str | None) -> Loc:
         """Like `locate`, but finds the token in the original line, since cpp removes comments
         and squeezes blanks: the occurrence nearest the output column is taken."""
-        loc = self.locate(out_line, column)
-        if not text:
-            return loc
+        return self.refine(self.locate(out_line, column), text or "")
+
+    def refine(self, loc: Loc, text: str) -> Loc:
+        """The exact column of `text` near `loc` in the original line (see `exact`)."""
         line = self.source_line(loc.file, loc.line)
-        if line is None:
+        if line is None or not text:
             return loc
         best, start = None, line.find(text)
         while start >= 0:
-            if best is None or abs(start + 1 - column) < abs(best + 1 - column):
+            if best is None or abs(start + 1 - loc.column) < abs(best + 1 - loc.column):
                 best = start
             start = line.find(text, start + 1)
-        if best is None:
-            return loc
-        return Loc(loc.file, loc.line, best + 1)
+        return loc if best is None else Loc(loc.file, loc.line, best + 1)
 
     def source_line(self, file: str, line: int) -> str | None:
         """Line `line` of original file `file` (cached)."""
@@ -111,6 +116,47 @@ class SourceMap:
         if lines is None or not 1 <= line <= len(lines):
             return read_source_line(file, line)
         return lines[line - 1].rstrip("\r")
+
+
+def literal_values(text: str) -> tuple:
+    """The values of a PARAMS token's text `(a, [x, y, z], "s", ...)`."""
+    values: list = []
+    for m in _LIT_ITEM.finditer(text, 1):
+        sign, number, vector, string = m.groups()
+        if number is not None:
+            values.append(-float(number) if sign else float(number))
+        elif vector is not None:
+            values.append(tuple(_signed(x) for x in vector[1:-1].split(",")))
+        else:
+            values.append(string)
+    return tuple(values)
+
+
+def _signed(text: str) -> float:
+    text = text.strip()
+    if text.startswith("-"):
+        return -float(text[1:].strip())
+    return float(text)
+
+
+def literal_separator_offset(text: str, index: int) -> int:
+    """Column offset, within a PARAMS token, of the separator before element `index`
+    (the opening parenthesis for element 0)."""
+    depth, seen, in_string = 0, 0, False
+    for i, ch in enumerate(text):
+        if ch == '"':
+            in_string = not in_string
+        elif in_string:
+            continue
+        elif ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        if i == 0 or (ch == "," and depth == 0 and not in_string):
+            if seen == index:
+                return i
+            seen += 1
+    return 0
 
 
 def _unescape_marker_name(name: str) -> str:
@@ -135,7 +181,11 @@ def tokenize(text: str, source_map: SourceMap, diagnostics: Diagnostics) -> Iter
             continue
         start = m.start()
         value = m.group()
-        if kind == "VEC3":
+        if kind == "PARAMS":
+            tok = Token("PARAMS", value, start, line, start - line_start + 1)
+            tok.value = literal_values(value)
+            yield tok
+        elif kind == "VEC3":
             g = m.groups()
             # groups: per element (sign, number); offset of the VEC3 group's inner groups
             base = _VEC3_GROUP

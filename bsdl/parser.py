@@ -6,7 +6,7 @@ import os
 import threading
 from pathlib import Path
 
-from lark import Lark, Transformer
+from lark import Lark
 from lark.exceptions import UnexpectedInput, UnexpectedToken
 
 from . import nodes as n
@@ -18,30 +18,12 @@ from .preprocess import preprocess
 GRAMMAR = Path(__file__).with_name("grammar.lark")
 
 TERMINAL_NAMES = {
-    "NUMBER": "a number", "VECTOR": "a vector", "STRING": "a string", "IDENT": "a name", "SCOPE": "a namespace::",
+    "NUMBER": "a number", "VECTOR": "a vector", "PARAMS": "a parameter list", "STRING": "a string", "IDENT": "a name", "SCOPE": "a namespace::",
     "DEFINE": "'define'", "CONST": "'const'", "NAMESPACE": "'namespace'", "VERBATIM": "'verbatim'",
     "USING": "'using'", "COMMA": "','", "SEMI": "';'", "LPAR": "'('", "RPAR": "')'", "LBRACE": "'{'",
     "RBRACE": "'}'", "LSQB": "'['", "RSQB": "']'", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'",
     "SLASH": "'/'", "$END": "end of input",
 }  # fmt: skip
-
-
-class _Delegate(Transformer):
-    """Lark binds callbacks once per parser; this forwards them to the builder of the current parse."""
-
-    target: SceneBuilder
-
-
-def _make_delegate() -> _Delegate:
-    names = [name for name in dir(SceneBuilder) if not name.startswith("_") and callable(getattr(SceneBuilder, name))]
-    methods = {}
-    for name in names:
-        def forward(self, children, _name=name):  # noqa: ANN001, ANN202
-            return getattr(self.target, _name)(children)
-
-        methods[name] = forward
-    cls = type("SceneBuilderDelegate", (_Delegate,), methods)
-    return cls(visit_tokens=False)
 
 
 class _ParserPool:
@@ -50,17 +32,17 @@ class _ParserPool:
     def __init__(self) -> None:
         self.local = threading.local()
 
-    def get(self, depth: int) -> tuple[Lark, _Delegate, BSDLLexer]:
+    def get(self, depth: int) -> tuple[Lark, SceneBuilder, BSDLLexer]:
         pool = getattr(self.local, "pool", None)
         if pool is None:
             pool = self.local.pool = []
         while len(pool) <= depth:
-            delegate = _make_delegate()
-            parser = Lark(GRAMMAR.read_text(), parser="lalr", lexer=BSDLLexer, transformer=delegate,
+            builder = SceneBuilder()
+            parser = Lark(GRAMMAR.read_text(), parser="lalr", lexer=BSDLLexer, transformer=builder,
                           maybe_placeholders=False, propagate_positions=False)
             lexer = parser.parser.lexer
             lexer = getattr(lexer, "lexer", lexer)
-            pool.append((parser, delegate, lexer))
+            pool.append((parser, builder, lexer))
         return pool[depth]
 
 
@@ -87,10 +69,8 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
                 engine: str) -> tuple[list[n.Object], SceneBuilder, int, str]:
     source = preprocess(scene_file, diagnostics, engine)
     source_map = SourceMap(scene_file)
-    builder = SceneBuilder(source_map, diagnostics, scene_file, table, proxy_stack)
-    parser, delegate, lexer = _POOL.get(len(proxy_stack))
-    previous = getattr(delegate, "target", None)
-    delegate.target = builder
+    parser, builder, lexer = _POOL.get(len(proxy_stack))
+    builder.reset(source_map, diagnostics, scene_file, table, proxy_stack)
     lexer.source_map, lexer.diagnostics = source_map, diagnostics
     try:
         objects = parser.parse(source.text)
@@ -98,8 +78,6 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
         raise _syntax_error(exc, source_map, source.text) from None
     except RecursionError:
         raise BSDLError("scene too deeply nested to process", Loc(scene_file, 0, 0)) from None
-    finally:
-        delegate.target = previous
     if builder.missing_using and not proxy_stack:
         first = builder.missing_using[0]
         raise BSDLNameError(

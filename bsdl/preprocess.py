@@ -157,6 +157,10 @@ class _Pcpp:
         for name, value in PREDEFINED_MACROS.items():
             self.pp.define(f"{name} {value}")
         self.pp.add_path(str(Path(scene_file).parent))
+        if os.path.isabs(scene_file):
+            # pcpp rewrites file names relative to the working directory; GNU cpp keeps them as
+            # given (absolute here), and locations must not depend on the preprocessor.
+            self.pp.rewrite_paths = []
         self.diagnostics = diagnostics
 
     def _directive_loc(self, includepath: str) -> Loc:

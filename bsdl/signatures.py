@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -56,7 +57,8 @@ class Signature:
             parts.append({"": text, "?": f"[{text}]", "+": f"{text}, ...", "*": f"[{text}, ...]"}[p.repeat])
         return f"{keyword} ({', '.join(parts)})" if parts else f"{keyword} (no parameters)"
 
-    def layout(self, count: int) -> list[Param] | None:
+    @functools.lru_cache(maxsize=4096)  # noqa: B019 - signatures are immutable and few
+    def layout(self, count: int) -> tuple[Param, ...] | None:
         """The parameter slot for each of `count` values, or None if the count does not fit."""
         if count < self.min_count or (self.max_count is not None and count > self.max_count):
             return None
@@ -75,7 +77,7 @@ class Signature:
                 take = spare
             slots.extend([p] * take)
             left -= take
-        return slots if left == 0 else None
+        return tuple(slots) if left == 0 else None
 
 
 def count_message(keyword: str, signatures: tuple[Signature, ...], provided: int) -> str:

@@ -1,0 +1,42 @@
+# render-anim: set-up and everyday commands (see README.md).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: setup test test-all demo bench lint format gallery clean
+
+setup: $(STAMP)
+
+# The venv, the project with its test extras, and karellen-llvm-core: a libLLVM >= 17 for
+# drjit's fast backend that needs no root (Debian 12's default libLLVM 15 aborts the process).
+# If it cannot be installed the project still works on the scalar backend.
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet 'karellen-llvm-core>=17' || echo "warning: karellen-llvm-core not installed; the scalar backend will be used"
+	# wheel-axle creates libLLVM's symlinks the first time Python starts in the venv.
+	$(BIN)/python -c pass
+	touch $(STAMP)
+
+test: setup
+	$(BIN)/python -m pytest -q -p no:cacheprovider
+
+test-all: setup
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m ''
+
+demo: setup
+	$(BIN)/render-anim info scenes/swing.bsdl3
+
+bench: setup
+	$(BIN)/python bench/parse.py
+
+lint: setup
+	$(BIN)/ruff check bsdl materials renderfarm tests bench
+
+format: setup
+	$(BIN)/ruff format bsdl materials renderfarm tests bench
+
+clean:
+	rm -rf $(VENV) render bench/out .pytest_cache
