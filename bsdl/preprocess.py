@@ -26,6 +26,9 @@ CPP_TIMEOUT_S = 300.0
 # GNU cpp in its default gnu dialect predefines these; a Python preprocessor must add them.
 PREDEFINED_MACROS = {"linux": "1", "unix": "1", "__linux__": "1", "__unix__": "1"}
 
+# Directives that GNU cpp accepts and pcpp does not interpret: left in the output (the lexer
+# reads `#line` markers and ignores the rest of `#` lines).
+_PASS_THROUGH_DIRECTIVES = frozenset({"line", "pragma", "ident", "sccs", "assert", "unassert"})
 _DIAG = re.compile(r"^(?P<file>.+?):(?P<line>\d+):(?:(?P<col>\d+):)? (?P<kind>fatal error|error|warning): (?P<msg>.*)$")
 
 
@@ -139,7 +142,24 @@ class _Pcpp:
 
         class Preprocessor(pcpp.Preprocessor):
             def on_error(self, file, line, msg):  # noqa: ANN001 - pcpp's signature
-                outer.errors.append(BSDLPreprocessError(msg, Loc(file or scene_file, line or 0, 1)))
+                outer.errors.append(BSDLPreprocessError(msg.strip(), Loc(file or scene_file, line or 0, 1)))
+
+            def on_directive_unknown(self, directive, toks, ifpassthru, precedingtoks):  # noqa: ANN001
+                # pcpp only prints #error/#warning and passes unknown directives through, where
+                # GNU cpp fails on #error and on invalid directives: do as cpp does.
+                name = directive.value
+                loc = outer._line_loc(directive.source, directive.lineno, name)
+                text = "".join(tok.value for tok in toks).strip()
+                if name == "error":
+                    outer.errors.append(BSDLPreprocessError(f"#error {text}".rstrip(), loc))
+                    return True
+                if name == "warning":
+                    outer.diagnostics.warn(f"preprocessor: #warning {text}".rstrip(), loc, BSDLPreprocessError)
+                    return True
+                if name in _PASS_THROUGH_DIRECTIVES or name.isdigit():
+                    return None
+                outer.errors.append(BSDLPreprocessError(f"invalid preprocessing directive #{name}", loc))
+                return True
 
             def on_include_not_found(self, is_malformed, is_system_include, curdir, includepath):  # noqa: ANN001
                 # Report at the directive; pcpp gives no position here, so we find it below.
@@ -163,6 +183,20 @@ class _Pcpp:
             self.pp.rewrite_paths = []
         self.diagnostics = diagnostics
 
+    def _line_loc(self, source: str | None, line: int | None, word: str) -> Loc:
+        """Where `word` (a directive name) is on line `line` of `source`."""
+        source = source or self.scene_file
+        try:
+            with open(source, "rb") as fh:
+                for number, raw in enumerate(fh, start=1):
+                    if number == line:
+                        text = raw.decode("latin-1")
+                        col = text.find(word, text.find("#") + 1)
+                        return Loc(source, number, col + 1 if col >= 0 else 1)
+        except OSError:
+            pass
+        return Loc(source, line or 0, 1)
+
     def _directive_loc(self, includepath: str) -> Loc:
         source = getattr(self.pp, "source", None) or self.scene_file
         try:
@@ -180,13 +214,31 @@ class _Pcpp:
             text = _decode(fh.read())
         try:
             self.pp.parse(text, self.scene_file)
-            out = io.StringIO()
+            out = _LimitedOutput(self.scene_file)
             self.pp.write(out)
         except RecursionError:
             raise BSDLIncludeError("recursive #include (include nesting too deep)", Loc(self.scene_file, 0, 0)) from None
         if self.errors:
             raise self.errors[0]
         return out.getvalue()
+
+
+class _LimitedOutput(io.StringIO):
+    """pcpp's output stream, refusing more than MAX_OUTPUT_BYTES (as the cpp path does)."""
+
+    def __init__(self, scene_file: str) -> None:
+        super().__init__()
+        self.scene_file = scene_file
+        self.size = 0
+
+    def write(self, text: str) -> int:
+        self.size += len(text)
+        if self.size > MAX_OUTPUT_BYTES:
+            raise BSDLLimitError(
+                f"preprocessed scene exceeds {MAX_OUTPUT_BYTES >> 20} MiB (runaway macro expansion?)",
+                Loc(self.scene_file, 0, 0),
+            )
+        return super().write(text)
 
 
 def _run_pcpp(scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:

@@ -110,5 +110,70 @@ def format_summary(s: dict) -> str:
     return "\n".join(out)
 
 
+@main.command(name="pose")
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--frame", "frame", type=float, help="One frame (a real number).")
+@click.option("--frames", "frames_spec", help="Frames: values and half-open ranges, e.g. 0:24:0.5,30.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON Lines, one object per frame.")
+@click.option("--compat", type=click.Choice(["booga"]), default=None,
+              help="Reproduce the original's numbers exactly, quirks included.")
+@_scene_options
+def pose_command(scene: str, frame: float | None, frames_spec: str | None, as_json: bool, compat: str | None,
+                 strict: bool, preprocessor: str) -> None:
+    """Print what the renderer will see at each frame: camera, lights, shapes with world matrices."""
+    from bsdl.pose import pose, to_json
+
+    from . import RenderError
+    from .frames import parse_frames
+
+    if (frame is None) == (frames_spec is None):
+        raise click.UsageError("give exactly one of --frame F or --frames SPEC")
+    try:
+        frames = [frame] if frame is not None else parse_frames(frames_spec or "")
+    except RenderError as err:
+        raise click.BadParameter(str(err), param_hint="--frames") from None
+    parsed = _parse(scene, strict, preprocessor)
+    _print_warnings(parsed)
+    cache: dict = {}
+    reported: set[str] = set()
+    for f in frames:
+        try:
+            posed = pose(parsed, f, compat=compat, cache=cache)
+        except bsdl.BSDLError as err:
+            _fail(err)
+        for w in posed.warnings:
+            if w not in reported:
+                reported.add(w)
+                click.echo(f"warning: {w}", err=True)
+        if as_json:
+            data = to_json(posed)
+            data["hash"] = posed.hash
+            click.echo(json.dumps(data, separators=(",", ":")))
+        else:
+            click.echo(format_pose(posed))
+
+
+def format_pose(posed) -> str:  # noqa: ANN001 - a PosedScene
+    """A readable table of one posed frame."""
+    lines = [f"frame {posed.frame:g}  hash {posed.hash}"]
+    cam = posed.camera
+    if cam is None:
+        lines.append("  camera  none")
+    else:
+        lines.append(f"  camera  {cam.type} eye {_fmt(cam.eye)} lookat {_fmt(cam.lookat)} up {_fmt(cam.up)} "
+                     f"fov {cam.fov_deg[0]:.4g}x{cam.fov_deg[1]:.4g} {cam.resolution[0]}x{cam.resolution[1]}")
+    for light in posed.lights:
+        where = f" at {_fmt(light.position)}" if light.position is not None else ""
+        lines.append(f"  light   {light.type} {light.luminance:g}{where}")
+    lines.append(f"  {'shape':<12} {'path':<48} {'bbox min':<28} bbox max")
+    for s in posed.shapes:
+        lines.append(f"  {s.type:<12} {s.path[-48:]:<48} {_fmt(s.bbox_min):<28} {_fmt(s.bbox_max)}")
+    return "\n".join(lines)
+
+
+def _fmt(v) -> str:  # noqa: ANN001
+    return "[" + ", ".join(f"{float(x):.4g}" for x in v) + "]"
+
+
 if __name__ == "__main__":
     main()

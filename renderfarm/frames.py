@@ -1,0 +1,58 @@
+"""Frame specs: comma-separated values and half-open ranges `start:stop[:step]` (Python slice
+semantics: `0:24:0.5` is 48 frames, 0 to 23.5). Frames are real numbers."""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal, InvalidOperation
+
+from . import RenderError
+
+MAX_FRAMES = 1_000_000
+
+
+def _number(text: str, spec: str) -> Decimal:
+    try:
+        value = Decimal(text.strip())
+    except InvalidOperation:
+        raise RenderError(f"frame spec {spec!r}: {text.strip()!r} is not a number") from None
+    if not value.is_finite():
+        raise RenderError(f"frame spec {spec!r}: {text.strip()!r} is not a finite number")
+    return value
+
+
+def parse_frames(spec: str) -> list[float]:
+    """The frames of a spec, in the order written (duplicates removed, first kept).
+
+    Ranges are computed in decimal arithmetic (start + k*step), so `0:1:0.1` gives exactly the
+    frames 0, 0.1, ..., 0.9 and never 0.30000000000000004 or a spurious extra frame."""
+    frames: list[float] = []
+    seen: set[float] = set()
+    if not spec or not spec.strip():
+        raise RenderError("empty frame spec")
+    for part in spec.split(","):
+        part = part.strip()
+        if not part:
+            raise RenderError(f"frame spec {spec!r}: empty item between commas")
+        fields = part.split(":")
+        if len(fields) == 1:
+            values = [_number(fields[0], spec)]
+        elif len(fields) in (2, 3):
+            start, stop = _number(fields[0], spec), _number(fields[1], spec)
+            step = _number(fields[2], spec) if len(fields) == 3 else Decimal(1)
+            if step == 0:
+                raise RenderError(f"frame spec {spec!r}: step must not be 0")
+            count = max(0, math.ceil((stop - start) / step))
+            if count > MAX_FRAMES:
+                raise RenderError(f"frame spec {spec!r}: {count} frames (more than {MAX_FRAMES})")
+            values = [start + k * step for k in range(count)]
+            if not values:
+                raise RenderError(f"frame spec {spec!r}: range {part!r} is empty (half-open: stop is excluded)")
+        else:
+            raise RenderError(f"frame spec {spec!r}: {part!r} is neither a frame nor start:stop[:step]")
+        for v in values:
+            f = float(v)
+            if f not in seen:
+                seen.add(f)
+                frames.append(f)
+    return frames
