@@ -197,6 +197,8 @@ class SceneBuilder(Transformer):
         return None, None, f"{_ns_label(ns)}, ::"
 
     def _suggest(self, ident: str, scope_prefix: str | None, include_constants: bool = False) -> str | None:
+        if len(ident) > 64:
+            return None  # no keyword is that long; difflib on junk would only cost time
         current = self.scopes[-1]
         ns = current.namespace if scope_prefix is None else scope_prefix
         pool = set(self.table.names_in(ns)) | set(self.table.names_in(GLOBAL))
@@ -552,8 +554,14 @@ def _param_loc(head: Head, index: int) -> Loc:
         loc = head.builder.loc(token)
         if token.type == "PARAMS":
             # One token holds the whole literal list: find the separator before element `index`.
-            offset = literal_separator_offset(str(token), index)
-            return Loc(loc.file, loc.line, loc.column + offset)
+            loc = Loc(loc.file, loc.line, loc.column + literal_separator_offset(str(token), index))
+        if token.type in ("PARAMS", "LPAR", "COMMA"):
+            # Point at the value itself, just after its separator.
+            line = head.builder.source_map.source_line(loc.file, loc.line) or ""
+            col = loc.column  # 1-based column of the separator
+            while col < len(line) and line[col] in " \t":
+                col += 1
+            return Loc(loc.file, loc.line, col + 1)
         return loc
     return head.where
 

@@ -50,6 +50,17 @@ def caret_snippet(source_line: str | None, column: int) -> str:
     return f"    {printable}\n    {' ' * (col - 1 - start)}^"
 
 
+_MAX_MESSAGE = 300
+
+
+def _shorten(text: str) -> str:
+    """Keep messages readable when they quote a huge token (a 10 MB identifier, junk)."""
+    if len(text) <= _MAX_MESSAGE + 50:  # +50: an already shortened message stays as it is
+        return text
+    half = _MAX_MESSAGE // 2
+    return f"{text[:half]}...({len(text) - 2 * half} characters)...{text[-half:]}"
+
+
 class BSDLError(Exception):
     """Any problem with a BSDL scene; carries where it happened and what was expected."""
 
@@ -64,12 +75,14 @@ class BSDLError(Exception):
         hint: str | None = None,
         source_line: str | None = None,
     ) -> None:
+        message = _shorten(message)
         super().__init__(message)
         self.message = message
         self.loc = loc
         self.expected = expected
         self.hint = hint
         self._source_line = source_line
+        self.warnings: tuple = ()
 
     @property
     def file(self) -> str:
@@ -193,7 +206,7 @@ class Diagnostics:
         self, message: str, loc: Loc, category: type[BSDLError] = BSDLError, hint: str | None = None
     ) -> None:
         """Record a recoverable problem (or raise it when strict)."""
-        warning = BSDLWarning(message, loc, category, hint)
+        warning = BSDLWarning(_shorten(message), loc, category, hint)
         if self.strict:
             raise warning.to_error()
         if len(self.warnings) >= self.limit:

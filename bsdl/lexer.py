@@ -52,7 +52,8 @@ _TOKEN_RE = re.compile(
             rf"(?P<IDENT>{_IDENT}[.:]?)",
             r"(?P<NUMBER>(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][0-9]+)?)",
             r'(?P<STRING>"[^"\n]*")',
-            r"(?P<OTHER>.)",
+            # A run of characters that cannot start a token is skipped as flex skips each one.
+            r'(?P<OTHER>[^\sA-Za-z0-9_.:"\#,;(){}\[\]+\-*/]+|.)',
         ]
     )
 )

@@ -55,7 +55,11 @@ def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: s
     diagnostics = Diagnostics(strict=strict)
     scene_file = os.fspath(path)
     table = SymbolTable()
-    objects, builder, size, engine = _parse_file(scene_file, table, diagnostics, (), preprocessor)
+    try:
+        objects, builder, size, engine = _parse_file(scene_file, table, diagnostics, (), preprocessor)
+    except BSDLError as err:
+        err.warnings = tuple(diagnostics.warnings)  # what was reported before the fatal problem
+        raise
     return n.Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size)
 
 

@@ -71,9 +71,20 @@ class PosedShape:
     path: str
     node: n.Object
     to_world: np.ndarray
-    bbox_min: np.ndarray
-    bbox_max: np.ndarray
     material: PosedMaterial | None
+
+    @property
+    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        """World AABB of the 8 transformed corners of the primitive's local box."""
+        return _transform_box(self.to_world, *primitive_box(self.node))
+
+    @property
+    def bbox_min(self) -> np.ndarray:
+        return self.bbox[0]
+
+    @property
+    def bbox_max(self) -> np.ndarray:
+        return self.bbox[1]
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +104,9 @@ class PosedScene:
             data = to_json(self)
             data.pop("frame")
             data.pop("hash", None)
-            text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=_json_default)
+            # Rounded so that last-bit differences between machines (FMA, BLAS) do not make a
+            # frame look stale; 10 significant digits is far below anything visible.
+            text = json.dumps(_rounded(data), sort_keys=True, separators=(",", ":"), default=_json_default)
             self._hash.append(hashlib.sha256(text.encode()).hexdigest()[:20])
         return self._hash[0]
 
@@ -200,9 +213,21 @@ class _Poser:
             if isinstance(node, n.Animation) and node.on and node.keyword not in ("cycle", "morph"):
                 m = self._animation_matrix(node)
             else:
-                m = np.array(node.transform, dtype=float).reshape(4, 4)
+                static_key = ("matrix", key)
+                m = self.cache.get(static_key)
+                if m is None:
+                    m = self.cache[static_key] = np.array(node.transform, dtype=float).reshape(4, 4)
             self.matrices[key] = m
         return m
+
+    def is_static(self, node: n.Object) -> bool:
+        """True if nothing in the subtree animates (its bounds do not depend on the frame)."""
+        key = ("static", id(node))
+        flag = self.cache.get(key)
+        if flag is None:
+            flag = not isinstance(node, n.Animation) and all(self.is_static(c) for c in node.children)
+            self.cache[key] = flag
+        return flag
 
     def box(self, node: n.Object, depth: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of `node` in its parent's coordinates (its own/animation transform included)."""
@@ -212,9 +237,17 @@ class _Poser:
             return cached
         if depth > MAX_DEPTH:
             raise BSDLLimitError(f"scene nests deeper than {MAX_DEPTH} levels", node.loc)
+        static = self.is_static(node)
+        if static:
+            cached = self.cache.get(("box", key))
+            if cached is not None:
+                self.bounds[key] = cached
+                return cached
         inner = self.inner_box(node, depth)
         result = _transform_box(self.local(node), *inner)
         self.bounds[key] = result
+        if static:
+            self.cache[("box", key)] = result
         return result
 
     def inner_box(self, node: n.Object, depth: int) -> tuple[np.ndarray, np.ndarray]:
@@ -470,8 +503,7 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
         if isinstance(node, n.Primitive):
             if isinstance(node, n.NullObject):
                 continue
-            lo, hi = _transform_box(world, *primitive_box(node))
-            shapes.append(PosedShape(node.keyword, here, node, world, lo, hi, material))
+            shapes.append(PosedShape(node.keyword, here, node, world, material))
             if len(shapes) > MAX_SHAPES:
                 raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", node.loc)
             continue
@@ -539,6 +571,16 @@ def _posed_light(node: n.Light, world: np.ndarray) -> PosedLight:
 
 
 # ------------------------------------------------------------------------------ JSON
+
+
+def _rounded(x: Any) -> Any:
+    if isinstance(x, float):
+        return float(f"{x:.10g}") if math.isfinite(x) else str(x)
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_rounded(v) for v in x]
+    return x
 
 
 def _json_default(x: Any) -> Any:

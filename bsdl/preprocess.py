@@ -42,9 +42,10 @@ class PreprocessedSource:
     engine: str
 
 
-def include_search_path(scene_file: str) -> tuple[str, ...]:
+def include_search_path(scene_file: str, including_file: str | None = None) -> tuple[str, ...]:
     """Where `#include "x"` looks: the including file's folder first, then the scene's folder."""
-    return ("<folder of the including file>", str(Path(scene_file).parent or "."))
+    folders = [str(Path(including_file or scene_file).parent), str(Path(scene_file).parent)]
+    return tuple(dict.fromkeys(os.path.abspath(f or ".") for f in folders))
 
 
 def find_cpp() -> str | None:
@@ -111,7 +112,7 @@ def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> Preprocesse
         if m["kind"] == "warning":
             diagnostics.warn(f"preprocessor: {msg}", loc, BSDLPreprocessError)
         elif first_error is None:
-            first_error = _classify_cpp_error(msg, loc, search)
+            first_error = _classify_cpp_error(msg, loc, include_search_path(scene_file, loc.file))
     if first_error is not None:
         raise first_error
     if proc.returncode != 0:
@@ -214,31 +215,13 @@ class _Pcpp:
             text = _decode(fh.read())
         try:
             self.pp.parse(text, self.scene_file)
-            out = _LimitedOutput(self.scene_file)
+            out = io.StringIO()
             self.pp.write(out)
         except RecursionError:
             raise BSDLIncludeError("recursive #include (include nesting too deep)", Loc(self.scene_file, 0, 0)) from None
         if self.errors:
             raise self.errors[0]
         return out.getvalue()
-
-
-class _LimitedOutput(io.StringIO):
-    """pcpp's output stream, refusing more than MAX_OUTPUT_BYTES (as the cpp path does)."""
-
-    def __init__(self, scene_file: str) -> None:
-        super().__init__()
-        self.scene_file = scene_file
-        self.size = 0
-
-    def write(self, text: str) -> int:
-        self.size += len(text)
-        if self.size > MAX_OUTPUT_BYTES:
-            raise BSDLLimitError(
-                f"preprocessed scene exceeds {MAX_OUTPUT_BYTES >> 20} MiB (runaway macro expansion?)",
-                Loc(self.scene_file, 0, 0),
-            )
-        return super().write(text)
 
 
 def _run_pcpp(scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:

@@ -15,6 +15,8 @@ from . import __version__
 
 
 def _fail(err: bsdl.BSDLError) -> None:
+    for w in err.warnings:
+        click.echo(w.format(), err=True)
     click.echo(err.format(), err=True)
     sys.exit(2)
 
