@@ -6,13 +6,13 @@ import os
 import threading
 from pathlib import Path
 
-from lark import Lark
+from lark import Lark, Token
 from lark.exceptions import UnexpectedInput, UnexpectedToken
 
 from . import nodes as n
 from .builder import SceneBuilder, SymbolTable
 from .errors import BSDLError, BSDLNameError, BSDLSyntaxError, Diagnostics, Loc
-from .lexer import BSDLLexer, SourceMap
+from .lexer import BSDLLexer, SourceMap, tokenize
 from .preprocess import preprocess
 
 GRAMMAR = Path(__file__).with_name("grammar.lark")
@@ -26,13 +26,112 @@ TERMINAL_NAMES = {
 }  # fmt: skip
 
 
+class _LALRDriver:
+    """Runs lark's LALR(1) tables and tree-builder callbacks with a specialised loop.
+
+    lark compiles grammar.lark into the parse table and the callbacks (with its child filters
+    for `?rule` inlining and aliases); this loop is the same shift/reduce machine as lark's
+    `ParserState.feed_token`, minus the per-token generality we do not use (token callbacks,
+    interactive parsing), which makes the parse about twice as fast."""
+
+    def __init__(self, lark_parser: Lark) -> None:
+        from lark.parsers.lalr_analysis import Shift
+
+        inner = lark_parser.parser.parser.parser
+        table = inner.parse_table
+        callbacks = inner.callbacks
+        self.start = table.start_states["start"]
+        self.end = table.end_states["start"]
+        reduce_info: dict = {}
+        self.states: dict[int, dict[str, tuple]] = {}
+        for state, row in table.states.items():
+            compiled = {}
+            for symbol, (action, arg) in row.items():
+                if action is Shift:
+                    compiled[symbol] = (True, arg)
+                else:
+                    info = reduce_info.get(arg)
+                    if info is None:
+                        info = reduce_info[arg] = (len(arg.expansion), callbacks[arg], arg.origin.name)
+                    compiled[symbol] = (False, info)
+            self.states[state] = compiled
+
+    def accepts(self, state_stack: list[int]) -> set[str]:
+        """Terminals that can really come next (LALR rows also hold merged lookaheads that a
+        reduction would reject; each candidate is checked by simulating its reductions)."""
+        result = set()
+        for terminal in self.states[state_stack[-1]]:
+            if not terminal.isupper():
+                continue
+            stack = list(state_stack)
+            while True:
+                act = self.states[stack[-1]].get(terminal)
+                if act is None:
+                    break
+                if act[0] or terminal == "$END" and stack[-1] == self.end:
+                    result.add(terminal)
+                    break
+                size, _, origin = act[1]
+                if size:
+                    del stack[-size:]
+                stack.append(self.states[stack[-1]][origin][1])
+                if terminal == "$END" and stack[-1] == self.end:
+                    result.add(terminal)
+                    break
+        return result
+
+    def parse(self, tokens):  # noqa: ANN001, ANN201 - lark tokens in, the start rule's value out
+        states = self.states
+        state_stack = [self.start]
+        value_stack: list = []
+        for token in tokens:
+            ttype = token.type
+            while True:
+                row = states[state_stack[-1]]
+                act = row.get(ttype)
+                if act is None:
+                    raise UnexpectedToken(token, self.accepts(state_stack))
+                if act[0]:
+                    state_stack.append(act[1])
+                    value_stack.append(token)
+                    break
+                size, callback, origin = act[1]
+                if size:
+                    children = value_stack[-size:]
+                    del state_stack[-size:]
+                    del value_stack[-size:]
+                else:
+                    children = []
+                value_stack.append(callback(children))
+                state_stack.append(states[state_stack[-1]][origin][1])
+        end_token = Token("$END", "", 0, 1, 1)
+        while True:
+            row = states[state_stack[-1]]
+            act = row.get("$END")
+            if act is None:
+                raise UnexpectedToken(end_token, self.accepts(state_stack))
+            if act[0]:
+                raise AssertionError("shift on $END")
+            size, callback, origin = act[1]
+            if size:
+                children = value_stack[-size:]
+                del state_stack[-size:]
+                del value_stack[-size:]
+            else:
+                children = []
+            value_stack.append(callback(children))
+            state_stack.append(states[state_stack[-1]][origin][1])
+            if state_stack[-1] == self.end:
+                return value_stack[-1]
+
+
 class _ParserPool:
     """One lark parser per nesting level of `file` proxies (a parse may start another)."""
 
     def __init__(self) -> None:
         self.local = threading.local()
 
-    def get(self, depth: int) -> tuple[Lark, SceneBuilder, BSDLLexer]:
+    def get(self, depth: int) -> tuple[_LALRDriver, SceneBuilder, BSDLLexer]:
         pool = getattr(self.local, "pool", None)
         if pool is None:
             pool = self.local.pool = []
@@ -42,7 +141,7 @@ class _ParserPool:
                           maybe_placeholders=False, propagate_positions=False)
             lexer = parser.parser.lexer
             lexer = getattr(lexer, "lexer", lexer)
-            pool.append((parser, builder, lexer))
+            pool.append((_LALRDriver(parser), builder, lexer))
         return pool[depth]
 
 
@@ -77,7 +176,7 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
     builder.reset(source_map, diagnostics, scene_file, table, proxy_stack)
     lexer.source_map, lexer.diagnostics = source_map, diagnostics
     try:
-        objects = parser.parse(source.text)
+        objects = parser.parse(tokenize(source.text, source_map, diagnostics))
     except UnexpectedInput as exc:
         raise _syntax_error(exc, source_map, source.text) from None
     except RecursionError:
@@ -106,17 +205,26 @@ def _syntax_error(exc: UnexpectedInput, source_map: SourceMap, text: str) -> BSD
         return BSDLSyntaxError(f"unexpected {TERMINAL_NAMES.get(token.type, token.type)} {shown!r}"
                                if token.type in ("IDENT", "NUMBER", "STRING") else
                                f"unexpected {TERMINAL_NAMES.get(token.type, shown)}", loc,
-                               expected=tuple(expected), hint=_hint(token, expected))
+                               expected=tuple(expected), hint=_hint(token, expected, _previous_char(text, token)))
     line = getattr(exc, "line", 0) or 0
     return BSDLSyntaxError(str(exc).splitlines()[0], source_map.locate(line, getattr(exc, "column", 1) or 1))
 
 
-def _hint(token, expected: list[str]) -> str | None:  # noqa: ANN001
+def _previous_char(text: str, token) -> str:  # noqa: ANN001
+    i = getattr(token, "start_pos", 0) or 0
+    while i > 0 and text[i - 1].isspace():
+        i -= 1
+    return text[i - 1] if i > 0 else ""
+
+
+def _hint(token, expected: list[str], before: str = "") -> str | None:  # noqa: ANN001
     if token is None:
         return "check for a missing '}' or ';'"
-    if token.type == "RBRACE" and "a name" in expected:
+    if token.type == "RBRACE" and before == "{":
         return "an empty block {} is not allowed: write ';' instead, or put a specifier inside"
-    if token.type == "SEMI" and "a name" in expected:
+    if token.type == "RBRACE":
+        return "this '}' closes no block: check the braces above"
+    if token.type == "SEMI" and before in (";", "}"):
         return "a stray ';': after '}' at most one ';' may follow"
     if token.type == "COMMA":
         return "a list of two or more parameters needs parentheses: name (a, b);"
