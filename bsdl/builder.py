@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from lark import Token, Transformer
+from lark import Transformer
 
 from . import nodes as n
 from .errors import (
@@ -31,7 +31,7 @@ from .errors import (
     Loc,
 )
 from .keywords import GLOBAL, KEYWORDS, THREE_D, AttrSpec, KeywordSpec
-from .lexer import SourceMap, literal_separator_offset
+from .lexer import SourceMap, Token, literal_separator_offset
 from .signatures import TYPE_NAMES, Signature, convert, count_message
 from .transforms_parse import from_rows, rotation, rotation_x, rotation_y_booga, rotation_z, scaling, then, translation
 from .values import BUILTINS, Builtin, Drand48, ExpressionError, Value, binary, make_vector, negate, type_name
@@ -219,7 +219,7 @@ class SceneBuilder(Transformer):
     # ------------------------------------------------------------------------------ values
 
     def number(self, children: list) -> float:
-        return float(children[0])
+        return float(children[0].text)
 
     def vector_literal(self, children: list) -> tuple:
         return children[0].value

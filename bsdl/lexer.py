@@ -12,7 +12,6 @@ import bisect
 import re
 from collections.abc import Iterator
 
-from lark import Token
 from lark.lexer import Lexer
 
 from .errors import Diagnostics, Loc, BSDLSyntaxError, read_source_line
@@ -59,6 +58,28 @@ _TOKEN_RE = re.compile(
 )
 _VEC3_GROUP = _TOKEN_RE.groupindex["VEC3"]  # 1-based index of VEC3; its inner groups follow
 _MARKER_RE = re.compile(r'#\s*(?:line\s+)?(\d+)(?:\s+"((?:[^"\\]|\\.)*)")?')
+
+
+class Token:
+    """A lexed token: its terminal type, its text, its value (the text, or the parsed literal
+    for VECTOR and PARAMS) and where it starts in the preprocessed text. Lighter than lark's
+    Token (a str subclass), which matters at a million tokens."""
+
+    __slots__ = ("type", "text", "value", "start_pos", "line", "column")
+
+    def __init__(self, type: str, text: str, start_pos: int, line: int, column: int, value: object = None) -> None:
+        self.type = type
+        self.text = text
+        self.value = text if value is None else value
+        self.start_pos = start_pos
+        self.line = line
+        self.column = column
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        return f"Token({self.type!r}, {self.text!r}, line={self.line}, column={self.column})"
 
 
 class SourceMap:
@@ -183,20 +204,17 @@ def tokenize(text: str, source_map: SourceMap, diagnostics: Diagnostics) -> Iter
         start = m.start()
         value = m.group()
         if kind == "PARAMS":
-            tok = Token("PARAMS", value, start, line, start - line_start + 1)
-            tok.value = literal_values(value)
-            yield tok
+            yield Token("PARAMS", value, start, line, start - line_start + 1, literal_values(value))
         elif kind == "VEC3":
             g = m.groups()
             # groups: per element (sign, number); offset of the VEC3 group's inner groups
             base = _VEC3_GROUP
-            tok = Token("VECTOR", value, start, line, start - line_start + 1)
-            tok.value = (
+            vector = (
                 -float(g[base + 1]) if g[base] else float(g[base + 1]),
                 -float(g[base + 3]) if g[base + 2] else float(g[base + 3]),
                 -float(g[base + 5]) if g[base + 4] else float(g[base + 5]),
             )
-            yield tok
+            yield Token("VECTOR", value, start, line, start - line_start + 1, vector)
         elif kind == "PUNCT":
             yield Token(punctuation[value], value, start, line, start - line_start + 1)
         elif kind == "IDENT":

@@ -6,13 +6,13 @@ import os
 import threading
 from pathlib import Path
 
-from lark import Lark, Token
-from lark.exceptions import UnexpectedInput, UnexpectedToken
+from lark import Lark
+from lark.exceptions import UnexpectedInput
 
 from . import nodes as n
 from .builder import SceneBuilder, SymbolTable
 from .errors import BSDLError, BSDLNameError, BSDLSyntaxError, Diagnostics, Loc
-from .lexer import BSDLLexer, SourceMap, tokenize
+from .lexer import BSDLLexer, SourceMap, Token, tokenize
 from .preprocess import preprocess
 
 GRAMMAR = Path(__file__).with_name("grammar.lark")
@@ -24,6 +24,16 @@ TERMINAL_NAMES = {
     "RBRACE": "'}'", "LSQB": "'['", "RSQB": "']'", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'",
     "SLASH": "'/'", "$END": "end of input",
 }  # fmt: skip
+
+
+class UnexpectedToken(Exception):
+    """The LALR loop met a token the grammar does not allow here."""
+
+    def __init__(self, token: Token, accepts: set[str]) -> None:
+        super().__init__(token.type)
+        self.token = token
+        self.accepts = accepts
+        self.expected = accepts
 
 
 class _LALRDriver:
@@ -177,7 +187,7 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
     lexer.source_map, lexer.diagnostics = source_map, diagnostics
     try:
         objects = parser.parse(tokenize(source.text, source_map, diagnostics))
-    except UnexpectedInput as exc:
+    except (UnexpectedToken, UnexpectedInput) as exc:
         raise _syntax_error(exc, source_map, source.text) from None
     except RecursionError:
         raise BSDLError("scene too deeply nested to process", Loc(scene_file, 0, 0)) from None
@@ -192,7 +202,7 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
     return objects, builder, len(source.text), source.engine
 
 
-def _syntax_error(exc: UnexpectedInput, source_map: SourceMap, text: str) -> BSDLError:
+def _syntax_error(exc: Exception, source_map: SourceMap, text: str) -> BSDLError:
     if isinstance(exc, UnexpectedToken):
         token = exc.token
         expected = sorted({TERMINAL_NAMES.get(t, t) for t in (exc.accepts or exc.expected)})

@@ -89,13 +89,37 @@ class PosedShape:
 
 @dataclass(frozen=True, slots=True)
 class PosedScene:
+    """Everything the renderer sees at one frame. `shapes` are in document pre-order, one per
+    instance of a define. A scene posed through a PosePlan builds its PosedShape objects only
+    when asked; `shape_worlds` gives all world matrices as one (N, 4, 4) array either way."""
+
     frame: float
     camera: PosedCamera | None
     lights: tuple[PosedLight, ...]
-    shapes: tuple[PosedShape, ...]
+    _shapes: list = field(repr=False, compare=False)  # [tuple of PosedShape] or [records, worlds]
     warnings: tuple[str, ...] = ()
     compat: str | None = None
     _hash: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def shapes(self) -> tuple[PosedShape, ...]:
+        if len(self._shapes) == 2:
+            records, worlds = self._shapes
+            built = tuple(
+                PosedShape(node.keyword, path, node, worlds[item],
+                           None if material is None else PosedMaterial(material[0], worlds[material[1]]))
+                for node, path, item, material in records
+            )
+            self._shapes[:] = [built]
+        return self._shapes[0]
+
+    @property
+    def shape_worlds(self) -> np.ndarray:
+        if len(self._shapes) == 2:
+            records, worlds = self._shapes
+            return worlds[[r[2] for r in records]] if records else np.zeros((0, 4, 4))
+        shapes = self._shapes[0]
+        return np.array([s.to_world for s in shapes]) if shapes else np.zeros((0, 4, 4))
 
     @property
     def hash(self) -> str:
@@ -474,15 +498,22 @@ def _mix_material(a: n.Material, b: n.Material, K: float) -> n.Material:
 # ------------------------------------------------------------------------------ pose
 
 
-def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict | None = None) -> PosedScene:
+def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict | None = None,
+         walk: bool = False) -> PosedScene:
     """The posed scene at `frame` (a real number). `compat="booga"` reproduces the original's
     numbers (angle snapping, the shear angle, cameras and lights that ignore transforms).
     `cache` may hold frame-independent work between calls on the same scene (validated actions,
-    curves); the result never depends on it."""
+    curves, the compiled PosePlan); the result never depends on it. `walk=True` forces the
+    object-by-object walker (the reference the plan is tested against)."""
     if compat not in (None, "booga"):
         raise ValueError(f"unknown compat mode {compat!r}")
     booga = compat == "booga"
-    poser = _Poser(frame, booga, cache if cache is not None else {})
+    cache = cache if cache is not None else {}
+    if not booga and not walk:
+        plan = _plan_for(scene, cache)
+        if plan is not None:
+            return _pose_with_plan(plan, frame)
+    poser = _Poser(frame, booga, cache)
     shapes: list[PosedShape] = []
     lights: list[PosedLight] = []
     camera: PosedCamera | None = None
@@ -530,7 +561,46 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
             stack.append((child, world, material, here, depth + 1))
     for what, count in unsupported.items():
         poser.warn(f"{count} {what} node(s) are parsed but not turned into geometry yet; they are not rendered")
-    return PosedScene(float(frame), camera, tuple(lights), tuple(shapes), tuple(poser.warnings), compat)
+    return PosedScene(float(frame), camera, tuple(lights), [tuple(shapes)], tuple(poser.warnings), compat)
+
+
+def _unsupported_warnings(counts: dict[str, int]) -> list[str]:
+    return [f"{count} {what} node(s) are parsed but not turned into geometry yet; they are not rendered"
+            for what, count in counts.items()]
+
+
+def _plan_for(scene: n.Scene, cache: dict):  # noqa: ANN202 - a PosePlan or None
+    plan = cache.get("plan")
+    if plan is None:
+        from .plan import PosePlan, Unplannable
+
+        compile_poser = _Poser(0.0, False, cache)
+        try:
+            plan = PosePlan(scene, compile_poser)
+            counts: dict[str, int] = {}
+            for r in plan.records:
+                if r[0] == "unsupported":
+                    counts[r[1]] = counts.get(r[1], 0) + 1
+            plan.warnings = tuple(compile_poser.warnings) + tuple(_unsupported_warnings(counts))
+            plan.shape_records = tuple((r[1], r[2], r[3], r[4]) for r in plan.records if r[0] == "shape")
+            if len(plan.shape_records) > MAX_SHAPES:
+                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", scene.objects[0].loc)
+        except Unplannable:
+            plan = False
+        cache["plan"] = plan
+    return plan or None
+
+
+def _pose_with_plan(plan, frame: float) -> PosedScene:  # noqa: ANN001 - a PosePlan
+    worlds = plan.worlds(frame)
+    camera = None
+    lights = []
+    for r in plan.records:
+        if r[0] == "camera":
+            camera = _posed_camera(r[1], worlds[r[2]])
+        elif r[0] == "light":
+            lights.append(_posed_light(r[1], worlds[r[2]]))
+    return PosedScene(float(frame), camera, tuple(lights), [plan.shape_records, worlds], plan.warnings, None)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -1,0 +1,126 @@
+"""parse_frames: frame specs are values and half-open ranges start:stop[:step] (design.md)."""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal
+from itertools import pairwise
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from renderfarm import RenderError
+from renderfarm.frames import MAX_FRAMES, parse_frames
+
+
+def test_thesis_swing_cycle_is_48_frames_half_open() -> None:
+    frames = parse_frames("0:24:0.5")
+    assert len(frames) == 48
+    assert frames == [k / 2 for k in range(48)]
+    assert frames[0] == 0.0 and frames[-1] == 23.5
+    assert 24.0 not in frames
+
+
+@pytest.mark.parametrize(("spec", "expected"), [
+    ("0:3", [0.0, 1.0, 2.0]),  # default step 1, stop excluded
+    ("5", [5.0]),
+    ("12.5", [12.5]),
+    ("-2.5", [-2.5]),
+    ("-3:0", [-3.0, -2.0, -1.0]),
+    ("-1:1:0.5", [-1.0, -0.5, 0.0, 0.5]),
+    ("0.25:1.5:0.5", [0.25, 0.75, 1.25]),
+    ("0:1:0.3", [0.0, 0.3, 0.6, 0.9]),  # stop need not be on the grid
+    ("3:0:-1", [3.0, 2.0, 1.0]),  # negative step, stop still excluded
+    ("1:0:-0.25", [1.0, 0.75, 0.5, 0.25]),
+    ("0:-2:-0.5", [0.0, -0.5, -1.0, -1.5]),
+    ("0:10:4", [0.0, 4.0, 8.0]),
+    ("0:2,12,20:30:4", [0.0, 1.0, 12.0, 20.0, 24.0, 28.0]),
+    ("30,0:2", [30.0, 0.0, 1.0]),  # in the order written
+    ("1,0:3,2", [1.0, 0.0, 2.0]),  # duplicates removed, the first kept
+    (" 0 : 2 , 5 ", [0.0, 1.0, 5.0]),  # blanks around items and colons
+])
+def test_parse_frames(spec: str, expected: list[float]) -> None:
+    frames = parse_frames(spec)
+    assert frames == expected
+    assert all(type(f) is float for f in frames)
+
+
+def test_decimal_steps_are_exact() -> None:
+    frames = parse_frames("0:1:0.1")
+    assert len(frames) == 10
+    assert frames[3] == 0.3  # not 0.30000000000000004
+    assert frames == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    assert parse_frames("0:0.3:0.1") == [0.0, 0.1, 0.2]  # no spurious frame at 0.3
+    assert parse_frames("0:0.7:0.1")[-1] == 0.6
+    assert len(parse_frames("0:100:0.01")) == 10_000
+    assert parse_frames("1:1.3:0.1") == [1.0, 1.1, 1.2]
+    assert parse_frames("0:1:0.1")[7] == 0.7
+
+
+def test_range_frames_are_start_plus_k_step_not_accumulated() -> None:
+    frames = parse_frames("0:100:0.1")
+    assert frames == [float(Decimal(k) / 10) for k in range(1000)]
+    assert frames[999] == 99.9
+
+
+@pytest.mark.parametrize("spec", [
+    "0:10:0",  # step 0
+    "0:10:0.0",
+    "abc",
+    "1:x",
+    "0:2:y",
+    "1:2:3:4",
+    "",
+    "   ",
+    "1,,2",
+    "1,",
+    ",1",
+    "5:5",  # empty half-open range
+    "5:0",  # positive step going down
+    "0:5:-1",  # negative step going up
+    "nan",
+    "inf",
+    "0:inf",
+    "-inf:0",
+    "0:2:nan",
+    f"0:{MAX_FRAMES + 1}",  # too many frames
+])
+def test_bad_specs_raise_render_error(spec: str) -> None:
+    with pytest.raises(RenderError):
+        parse_frames(spec)
+
+
+def test_error_messages_say_what_is_wrong() -> None:
+    with pytest.raises(RenderError, match="step must not be 0"):
+        parse_frames("0:10:0")
+    with pytest.raises(RenderError, match="not a number"):
+        parse_frames("0:abc")
+    with pytest.raises(RenderError, match="empty"):
+        parse_frames("5:5")
+    with pytest.raises(RenderError, match="empty frame spec"):
+        parse_frames("")
+
+
+_DECIMALS = st.integers(-400, 400).map(lambda i: Decimal(i) / 4)
+_STEPS = st.sampled_from(["0.1", "0.25", "0.5", "1", "2", "3", "0.3", "-0.1", "-0.5", "-1", "-2.5"]).map(Decimal)
+
+
+@settings(max_examples=100, deadline=None)
+@given(start=_DECIMALS, stop=_DECIMALS, step=_STEPS)
+def test_range_matches_decimal_slice_semantics(start: Decimal, stop: Decimal, step: Decimal) -> None:
+    count = max(0, math.ceil((stop - start) / step))
+    spec = f"{start}:{stop}:{step}"
+    if count == 0:
+        with pytest.raises(RenderError):
+            parse_frames(spec)
+        return
+    frames = parse_frames(spec)
+    assert frames == [float(start + k * step) for k in range(count)]
+    # half-open: every frame is on the start side of stop, and one more step would reach it
+    for f in frames:
+        assert (Decimal(repr(f)) < stop) if step > 0 else (Decimal(repr(f)) > stop)
+    last = start + (count - 1) * step
+    assert (last + step >= stop) if step > 0 else (last + step <= stop)
+    # strictly monotonic in the direction of the step
+    assert all((b - a) * float(step) > 0 for a, b in pairwise(frames))
