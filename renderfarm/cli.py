@@ -37,10 +37,26 @@ def _parse(path: str, strict: bool, preprocessor: str) -> bsdl.Scene:
         sys.exit(2)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _DefaultRender(click.Group):
+    """`render-anim SCENE ...` means `render-anim render SCENE ...` (the everyday command)."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if args and args[0] not in self.commands and not args[0].startswith("-"):
+            args = ["render", *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group(cls=_DefaultRender, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="render-anim")
 def main() -> None:
-    """render-anim: render BSDL 3D animations (BOOGA, 1996) with Mitsuba 3."""
+    """render-anim: render BSDL 3D animations (BOOGA, 1996) with Mitsuba 3.
+
+    \b
+      render-anim SCENE --frames 0:48:0.5     render frames into EXRs
+      render-anim info SCENE                  what the scene contains
+      render-anim pose SCENE --frame 12.5     what the renderer will see
+      render-anim doctor                      backends, libLLVM, ffmpeg
+    """
 
 
 def _scene_options(fn):  # noqa: ANN001, ANN202
@@ -175,6 +191,111 @@ def format_pose(posed) -> str:  # noqa: ANN001 - a PosedScene
 
 def _fmt(v) -> str:  # noqa: ANN001
     return "[" + ", ".join(f"{float(x):.4g}" for x in v) + "]"
+
+
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--frames", "frames_spec", default=None, help="Frames: values and half-open ranges (default: the "
+              "animation window at step 1; a static scene: frame 0).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="Output folder (default render/<scene stem>/).")
+@click.option("--spp", type=click.IntRange(1), default=16, show_default=True, help="Samples per pixel.")
+@click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
+@click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
+              show_default=True, help="Mitsuba variant.")
+@click.option("--max-depth", type=click.IntRange(1), default=6, show_default=True, help="Path length limit.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Base seed (per-frame seeds derive from it).")
+@click.option("--motion-blur", type=click.IntRange(1), default=1, show_default=True,
+              help="Time samples per frame across the shutter.")
+@click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
+              help="Shutter interval in frames (with --motion-blur).")
+@click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers.")
+@click.option("--threads", type=click.IntRange(1), default=None, help="Render threads (default: all cores).")
+@_scene_options
+def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, resolution: str | None, variant: str,
+           max_depth: int, seed: int, motion_blur: int, shutter: float, compat: str | None, threads: int | None,
+           strict: bool, preprocessor: str) -> None:
+    """Render frames of SCENE into EXR files."""
+    from pathlib import Path
+
+    from bsdl.info import animation_window
+
+    from . import RenderError, backend
+    from .frames import parse_frames
+    from .render import render_frame
+    from .translate import RenderSettings
+
+    parsed = _parse(scene, strict, preprocessor)
+    _print_warnings(parsed)
+    try:
+        if frames_spec is None:
+            window = animation_window(parsed)
+            frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
+        else:
+            frames = parse_frames(frames_spec)
+        res = _resolution(resolution)
+        choice = backend.choose(variant)
+        if choice.warning:
+            click.echo(f"warning: {choice.warning}", err=True)
+        mi = backend.activate(choice, threads)
+        settings = RenderSettings(spp=spp, max_depth=max_depth, resolution=res, compat=compat)
+        out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
+        cache: dict = {}
+        for f in frames:
+            result = render_frame(parsed, f, settings, out, mi, variant=choice.variant, cache=cache,
+                                  motion_blur=motion_blur, shutter=shutter, base_seed=seed)
+            click.echo(f"frame {f:g}: {result.path} ({result.seconds:.2f} s)")
+    except RenderError as err:
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+    except bsdl.BSDLError as err:
+        _fail(err)
+
+
+def _resolution(text: str | None) -> tuple[int, int] | None:
+    from . import RenderError
+
+    if text is None:
+        return None
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise RenderError(f"--resolution {text!r}: expected WxH, e.g. 320x240") from None
+    if w < 1 or h < 1:
+        raise RenderError(f"--resolution {text!r}: width and height must be at least 1")
+    return w, h
+
+
+@main.command()
+def doctor() -> None:
+    """What render-anim found on this machine (variants, libLLVM, GPU, ffmpeg, cpp) and how to fix it."""
+    from . import backend
+
+    from bsdl.preprocess import find_cpp
+
+    click.echo("libLLVM candidates (drjit's LLVM backend needs >= 17):")
+    for cand in backend.llvm_candidates() or []:
+        version = ".".join(map(str, cand.version)) or "?"
+        if cand.version and cand.version[0] < backend.MIN_LLVM:
+            verdict = "too old"
+        else:
+            ok, detail = backend.probe("llvm", cand.path)
+            verdict = f"works ({detail})" if ok else f"fails: {detail}"
+        click.echo(f"  {cand.path}  [{cand.source}, LLVM {version}]  {verdict}")
+    ok, detail = backend.probe("cuda")
+    click.echo(f"CUDA: {'works' if ok else 'not available (' + detail + ')'}")
+    choice = backend.choose("auto")
+    click.echo(f"variant for --variant auto: {choice.variant} ({choice.reason})")
+    if choice.warning:
+        click.echo(f"  fix: {choice.warning}")
+    try:
+        import imageio_ffmpeg
+
+        click.echo(f"ffmpeg: {imageio_ffmpeg.get_ffmpeg_exe()}")
+    except Exception as exc:  # noqa: BLE001 - report whatever went wrong
+        click.echo(f"ffmpeg: not available ({exc}); fix: pip install imageio-ffmpeg")
+    cpp = find_cpp()
+    click.echo(f"C preprocessor: {cpp or 'GNU cpp not found; using pcpp (slower); fix: apt-get install cpp'}")
 
 
 if __name__ == "__main__":

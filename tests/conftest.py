@@ -1,0 +1,52 @@
+"""Shared fixtures: write a small BSDL scene into tmp_path and parse it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+import bsdl
+
+CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
+
+
+@pytest.fixture
+def write_scene(tmp_path: Path) -> Callable[..., Path]:
+    """write_scene(text, name="scene.bsdl3") -> path; text may be str or bytes."""
+
+    def write(text: str | bytes, name: str = "scene.bsdl3") -> Path:
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(text, bytes):
+            path.write_bytes(text)
+        else:
+            path.write_text(text, encoding="utf-8")
+        return path
+
+    return write
+
+
+@pytest.fixture
+def parse_scene(write_scene: Callable[..., Path]) -> Callable[..., bsdl.Scene]:
+    """parse_scene(text, name="scene.bsdl3", **parse_options) -> Scene."""
+
+    def parse(text: str | bytes, name: str = "scene.bsdl3", **options: object) -> bsdl.Scene:
+        return bsdl.parse(write_scene(text, name), **options)
+
+    return parse
+
+
+@pytest.fixture
+def parse_error(write_scene: Callable[..., Path]) -> Callable[..., bsdl.BSDLError]:
+    """parse_error(text, exc=BSDLError, name=..., **parse_options) -> the raised error (asserts its class)."""
+
+    def parse(text: str | bytes, exc: type[bsdl.BSDLError] = bsdl.BSDLError, name: str = "scene.bsdl3",
+              **options: object) -> bsdl.BSDLError:
+        path = write_scene(text, name)
+        with pytest.raises(exc) as info:
+            bsdl.parse(path, **options)
+        return info.value
+
+    return parse
