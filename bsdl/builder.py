@@ -30,6 +30,7 @@ from .errors import (
     Diagnostics,
     Loc,
 )
+from .functions import FUNCTION_NAMES
 from .keywords import GLOBAL, KEYWORDS, THREE_D, AttrSpec, KeywordSpec
 from .lexer import SourceMap, Token, literal_separator_offset
 from .signatures import TYPE_NAMES, Signature, convert, count_message
@@ -1262,6 +1263,10 @@ def _action(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Chi
             defaults = ("id", 0.0, 1.0, 0.0)
             values = list(fn) + list(defaults[len(fn):])
             function = n.FunctionSpec(values[0], values[1], values[2], values[3], loc=item.loc)
+            if values[0] not in FUNCTION_NAMES:
+                # Reported while parsing, as the original did; posing falls back to `id`.
+                b.warn_at(f"unknown modelling function {values[0]!r}: id is used", item, BSDLValueError,
+                          hint="functions: " + ", ".join(FUNCTION_NAMES))
             if offset:
                 fields[name] = item.values[0]
             if name == "tumblepath":

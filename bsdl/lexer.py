@@ -40,7 +40,9 @@ _TOKEN_RE = re.compile(
             # are vector components). Its value is exactly what the grammar would compute.
             # Fast path: `(a, b, ...)` of two or more literal numbers, vectors or strings: the whole
             # parameter list of most specifiers in big scenes, as one token.
-            rf"(?P<PARAMS>\([ \t]*{_LIT_ELEM}[ \t]*(?:,[ \t]*{_LIT_ELEM}[ \t]*)+\))",
+            # Each element is an atomic group: blanks can be split between the adjacent `[ \t]*` in
+            # many ways, and without it an unclosed list backtracks exponentially (a hang).
+            rf"(?P<PARAMS>\((?>[ \t]*{_LIT_ELEM}[ \t]*)(?:,(?>[ \t]*{_LIT_ELEM}[ \t]*))+\))",
             rf"(?P<VEC3>\[[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*,[ \t]*{_ELEM}[ \t]*\])",
             r"(?P<PUNCT>[,;(){}\[\]+\-*/])",
             # A signed exponent is always longer than the identifier prefix (`1e` of `1e-5`).
@@ -114,12 +116,15 @@ class SourceMap:
         line = self.source_line(loc.file, loc.line)
         if line is None or not text:
             return loc
-        best, start = None, line.find(text)
-        while start >= 0:
-            if best is None or abs(start + 1 - loc.column) < abs(best + 1 - loc.column):
-                best = start
-            start = line.find(text, start + 1)
-        return loc if best is None else Loc(loc.file, loc.line, best + 1)
+        # The occurrences nearest the column on either side (earlier one on a tie); searching
+        # outwards keeps this cheap on long generated lines with many equal tokens.
+        pos = max(loc.column - 1, 0)
+        before = line.rfind(text, 0, pos - 1 + len(text)) if pos > 0 else -1
+        after = line.find(text, pos)
+        if before < 0 and after < 0:
+            return loc
+        best = before if before >= 0 and (after < 0 or pos - before <= after - pos) else after
+        return Loc(loc.file, loc.line, best + 1)
 
     def source_line(self, file: str, line: int) -> str | None:
         """Line `line` of original file `file` (cached)."""

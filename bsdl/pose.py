@@ -44,6 +44,7 @@ class PosedCamera:
     resolution: tuple[int, int]
     background: tuple[float, float, float]
     to_world: np.ndarray
+    fov_explicit: bool = False  # two fov values were given (else the vertical one is derived)
 
 
 @dataclass(frozen=True, slots=True)
@@ -627,7 +628,7 @@ def _posed_camera(node: n.Camera, world: np.ndarray) -> PosedCamera:
     lookat = (world @ np.array([*v.lookat, 1.0]))[:3]
     up = world[:3, :3] @ np.array(v.up)
     return PosedCamera(v.keyword, eye, lookat, up, derived_fov(v), v.resolution, node.background,
-                       camera_frame(eye, lookat, up))
+                       camera_frame(eye, lookat, up), len(v.fov) > 1)
 
 
 def _posed_light(node: n.Light, world: np.ndarray) -> PosedLight:

@@ -143,7 +143,13 @@ class _Pcpp:
 
         class Preprocessor(pcpp.Preprocessor):
             def on_error(self, file, line, msg):  # noqa: ANN001 - pcpp's signature
-                outer.errors.append(BSDLPreprocessError(msg.strip(), Loc(file or scene_file, line or 0, 1)))
+                last = getattr(self, "lastdirective", None)
+                if (not file or file == "unknown" or not line) and last is not None:
+                    # pcpp gives no position for some errors (an empty #if): use the directive's.
+                    loc = outer._line_loc(last.source, last.lineno, last.value)
+                else:
+                    loc = Loc(file or scene_file, line or 0, 1)
+                outer.errors.append(BSDLPreprocessError(msg.strip(), loc))
 
             def on_directive_unknown(self, directive, toks, ifpassthru, precedingtoks):  # noqa: ANN001
                 # pcpp only prints #error/#warning and passes unknown directives through, where

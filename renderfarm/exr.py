@@ -38,6 +38,9 @@ def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str
     header.update({k: _header_value(v) for k, v in metadata.items()})
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".exr.tmp")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a frame is an ordinary output file
     try:
         with OpenEXR.File(header, {"RGBA": data}) as f:
             f.write(tmp)

@@ -82,7 +82,7 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     seed = frame_seed(Path(scene.path).stem, frame, base_seed)
-    settings = replace(settings, seed=seed)
+    settings = replace(settings, seed=seed, python_plugins=variant != "scalar_rgb")
     image = render_posed(posed, settings, mi, motion_blur, shutter,
                          lambda t: pose(scene, t, compat=settings.compat, cache=cache))
     path = out_dir / frame_filename(frame)

@@ -32,10 +32,13 @@ class RenderSettings:
     seed: int = 0
     quality: float = 1.0  # tessellation fineness
     compat: str | None = None
+    # Python BSDFs (classic Phong, unlit emission) cost nothing in llvm but 20-40x in scalar, where
+    # built-in approximations are used instead (materials' python_plugins).
+    python_plugins: bool = True
 
     def fingerprint(self) -> dict[str, Any]:
         return {"spp": self.spp, "max_depth": self.max_depth, "resolution": self.resolution, "seed": self.seed,
-                "quality": self.quality, "compat": self.compat}
+                "quality": self.quality, "compat": self.compat, "python_plugins": self.python_plugins}
 
 
 def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int]:
@@ -46,11 +49,14 @@ def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int
     return posed.camera.resolution
 
 
-def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings) -> dict[str, Any]:
+def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
+            warnings: list[str]) -> dict[str, Any]:
     """BOOGA's view (reference 8): horizontal fov h; the vertical one derived for square pixels
     unless two values are given; orthographic width 2 tan(h/2) world units at any distance."""
     h, v = cam.fov_deg
     derived_v = 2.0 * math.degrees(math.atan(height * math.tan(math.radians(h) / 2.0) / width))
+    if not cam.fov_explicit or settings.resolution is not None:
+        v = derived_v  # square pixels at the resolution actually rendered
     frame = cam.to_world  # columns: u (right), v (up), n (forward), eye
     right, up, forward, eye = frame[:3, 0], frame[:3, 1], frame[:3, 2], frame[:3, 3]
     # Mitsuba's camera space: +z forward, +y up, +x to the left (look_at's convention).
@@ -65,9 +71,11 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings)
         # Mitsuba's orthographic view spans x in [-1, 1] and y in [-H/W, H/W] before scaling.
         m = m @ np.diag([half_w, half_h * width / height, 1.0, 1.0])
         return {"type": "orthographic", "to_world": m, "film": film, "sampler": sampler}
-    if abs(v - derived_v) > 1e-9:
-        # Two fov values may distort: stretch the camera's y axis by the ratio of the tangents.
-        m = m @ np.diag([1.0, math.tan(math.radians(v) / 2) / math.tan(math.radians(derived_v) / 2), 1.0, 1.0])
+    if abs(v - derived_v) > 1e-6:
+        # Mitsuba's perspective camera refuses a scaled camera-to-world transform, so a
+        # distorting pair of angles cannot be expressed; say so rather than render it silently.
+        warnings.append(f"fov ({h:g}, {v:g}) distorts the image; Mitsuba cannot render non-square pixels, "
+                        f"so the vertical fov is {derived_v:.4g} (derived from {h:g} and {width}x{height})")
     return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
             "near_clip": 1e-3, "far_clip": 1e7}
 
@@ -129,10 +137,13 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     width, height = resolution_of(posed, settings)
+    warnings: list[str] = []
     desc: dict[str, Any] = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": settings.max_depth, "hide_emitters": True},
-        "sensor": _sensor(posed.camera, width, height, settings),
+        # No hide_emitters and no environment: BOOGA's background is only what missing camera
+        # rays show, composited over the alpha afterwards (materials' contract).
+        "integrator": {"type": "path", "max_depth": settings.max_depth},
+        "sensor": _sensor(posed.camera, width, height, settings, warnings),
     }
     bounds = scene_bounds(posed)
     ambient = []
@@ -143,9 +154,9 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
                                       light.luminance, light.color, light.position, bounds)}}
         elif light.type == "ambient":
             ambient.append((light.luminance, light.color))
-    radiance = materials.ambient_radiance(ambient) if ambient else None
-    if radiance is not None:
-        desc["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": list(radiance)}}
+    # BOOGA's ambient term Ka*A is per material (unlit, unoccluded): the materials turn it into
+    # emission given A; without ambient lights all ambient colours count zero, as in the original.
+    ambient_rgb = materials.ambient_radiance(ambient) if ambient else None
     background = posed.camera.background
     groups: dict[Any, dict[str, Any]] = {}
     for shape in posed.shapes:
@@ -162,9 +173,9 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
         if mesh is not None:
             group["meshes"].append((mesh, shape.to_world))
     for gi, group in enumerate(groups.values()):
-        bsdf = dict(materials.bsdf_for(group["material"], background))
-        emitter = bsdf.pop("__emitter__", None)
-        extra = {"emitter": {"type": "area", "radiance": {"type": "rgb", "value": list(emitter)}}} if emitter else {}
+        bsdf, emitter = materials.split_emitter(materials.bsdf_for(group["material"], background, ambient_rgb,
+                                                                         python_plugins=settings.python_plugins))
+        extra = {"emitter": emitter} if emitter else {}
         if group["meshes"]:
             mesh: MeshData = merge(group["meshes"])
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
@@ -175,6 +186,10 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
             quats = np.array([s[2] for s in group["spheres"]])
             desc[f"spheres_{gi}"] = {"type": "ellipsoids", "extent": 1.0, "centers": centers, "scales": scales,
                                      "quaternions": quats, "bsdf": bsdf, **extra}
+        reason = materials.fallback_reason(group["material"])
+        if reason:
+            warnings.append(reason)
+    desc["__warnings__"] = warnings
     return desc
 
 
@@ -183,6 +198,8 @@ def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module
     materials.register_plugins()
     d: dict[str, Any] = {}
     for key, value in desc.items():
+        if key.startswith("__"):
+            continue
         if isinstance(value, dict) and value.get("type") == "render_anim_mesh":
             d[key] = _mesh(mi, key, value)
         elif isinstance(value, dict) and value.get("type") == "ellipsoids":

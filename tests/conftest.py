@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
-import pytest
+# pytest (prepend import mode) put this folder on sys.path to import this file; there,
+# tests/bsdl and tests/renderfarm would shadow the real packages as empty namespace packages.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if not p or Path(p).resolve() != _HERE]
 
-import bsdl
+import pytest  # noqa: E402
+
+import bsdl  # noqa: E402
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
 

@@ -1,0 +1,311 @@
+"""BSDL material records -> Mitsuba dicts. See the package docstring for the rules and why.
+
+Plain data except checkers, which carry a mi.TensorXf grid and a mi.ScalarTransform4f (mitsuba
+is imported lazily there; the caller has set the variant).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bsdl import nodes as n
+from bsdl.pose import PosedMaterial
+
+from .plugins import CELL_NUDGE, UNLIT_SAMPLING_WEIGHT, matrix_string
+
+EMITTER_KEY = "__emitter__"
+FALLBACK_GREY = (0.5, 0.5, 0.5)
+Color = tuple[float, float, float]
+
+
+def _rgb(c: Sequence[float]) -> dict:
+    return {"type": "rgb", "value": [float(x) for x in c]}
+
+
+def _black() -> dict:
+    return {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
+
+
+def _diffuse(reflectance: dict) -> dict:
+    return {"type": "diffuse", "reflectance": reflectance}
+
+
+def _mirror() -> dict:
+    return {"type": "conductor", "material": "none"}
+
+
+def _mat4(m: n.Mat4) -> np.ndarray:
+    return np.array(m, dtype=float).reshape(4, 4)
+
+
+def _rounded(m: np.ndarray) -> tuple[float, ...]:
+    """Matrix entries for a key: 10 significant digits, so last-bit noise does not split groups."""
+    return tuple(float(f"{x:.10g}") + 0.0 for x in m.reshape(-1))
+
+
+@dataclass(frozen=True, slots=True)
+class _Context:
+    owner_to_world: np.ndarray
+    background: Color
+    ambient: Color | None
+    python_plugins: bool
+    keys_only: bool = False  # material_key: skip building dicts (no mitsuba, no files)
+
+
+@dataclass(slots=True)
+class _Built:
+    bsdf: dict
+    emission: dict | None  # a texture dict, or None when the surface emits nothing
+    key: tuple
+
+
+# ------------------------------------------------------------------------------ resolution
+
+
+def _is_noop(m: n.Material) -> bool:
+    """A polygonmapper without a readable image passes the incoming colour through unchanged."""
+    return isinstance(m, n.PolygonMapper) and not (m.image_path and os.path.isfile(m.image_path))
+
+
+def _effective(items: Sequence[n.Material], to_owner: np.ndarray) -> tuple[n.Material, np.ndarray] | None:
+    """The texture that decides the colour (BOOGA applies them in order and each overwrites, so the
+    last one wins) and its texture-to-owner matrix; `texture` lists are flattened, their transform
+    composed with their items'."""
+    for m in reversed(items):
+        if isinstance(m, n.TextureList):
+            inner = _effective(m.items, to_owner @ _mat4(m.transform))
+            if inner is not None:
+                return inner
+        elif not _is_noop(m):
+            return m, to_owner @ _mat4(m.transform)
+    return None
+
+
+def _reachable(items: Sequence[n.Material]) -> list[n.Material]:
+    """The effective texture and, for checkers, everything its cells use (for warnings)."""
+    found = _effective(items, np.eye(4))
+    if found is None:
+        return []
+    out = [found[0]]
+    if isinstance(found[0], n.Checker):
+        for side in (found[0].even, found[0].odd):
+            if side is not None:
+                out.extend(_reachable((side,)))
+    return out
+
+
+def _flatten(items: Sequence[n.Material]) -> list[n.Material]:
+    out: list[n.Material] = []
+    for m in items:
+        out.extend(_flatten(m.items) if isinstance(m, n.TextureList) else [m])
+    return out
+
+
+# ------------------------------------------------------------------------------ pieces
+
+
+def _emission(color: Sequence[float]) -> dict | None:
+    return _rgb(color) if any(float(c) > 0.0 for c in color) else None
+
+
+def _ambient_emission(ka: Sequence[float], ctx: _Context) -> dict | None:
+    if ctx.ambient is None:
+        return None
+    return _emission([a * b for a, b in zip(ka, ctx.ambient, strict=True)])
+
+
+def _phong(kd: dict, m: n.Phong | n.PolygonMapper, ks: Sequence[float], ctx: _Context) -> dict:
+    if not ctx.python_plugins:
+        # Built-in stand-in: Beckmann alpha = sqrt(2/(n+2)) matches the lobe width; the highlight is
+        # much weaker (Fresnel-weighted coating), see the package docstring.
+        alpha = math.sqrt(2.0 / (max(int(m.specpow), 0) + 2.0))
+        return {"type": "roughplastic", "distribution": "beckmann", "alpha": alpha, "diffuse_reflectance": kd,
+                "specular_reflectance": _rgb([min(float(s), 1.0) for s in ks])}
+    return {"type": "boogaphong", "kd": kd, "ks": _rgb(ks), "n": float(m.specpow), "absolute": True}
+
+
+def _whitted_bsdf(m: n.Whitted) -> dict:
+    r, t = float(m.reflectivity), float(m.transparency)
+    wd = (1.0 - r) * (1.0 - t)
+    total = wd + r + t  # = 1 + r*t: BOOGA's weights, normalised so that no energy is created
+    parts = [(w / total, b) for w, b in ((wd, _diffuse(_rgb(m.diffuse))), (r, _mirror()),
+                                         (t, {"type": "dielectric", "int_ior": float(m.refraction_index),
+                                              "ext_ior": 1.0}))
+             if w > 0.0]
+    weight, bsdf = parts[0]  # wd + r + t > 0 always
+    for w, nxt in parts[1:]:
+        weight += w
+        bsdf = {"type": "blendbsdf", "weight": w / weight, "bsdf_0": bsdf, "bsdf_1": nxt}
+    return bsdf
+
+
+def _parity_grid(value_even_cell, value_odd_cell, channels: int):
+    """A 2x2x2 (z, y, x, c) grid: cells with odd x+y+z (BOOGA's k odd) hold `value_even_cell`."""
+    g = np.zeros((2, 2, 2, channels), dtype=np.float32)
+    for z in range(2):
+        for y in range(2):
+            for x in range(2):
+                g[z, y, x] = value_even_cell if (x + y + z) % 2 else value_odd_cell
+    return g
+
+
+def _cell_volume(grid: np.ndarray, tex_to_world: np.ndarray) -> dict:
+    """A built-in `volume` texture repeating `grid` over texture space, one cell per 0.5 units."""
+    import mitsuba as mi
+
+    nudge = np.eye(4)
+    nudge[:3, 3] = -0.5 * CELL_NUDGE  # grid coordinate = texture point + nudge (see CELL_NUDGE)
+    return {"type": "volume",
+            "volume": {"type": "gridvolume", "data": mi.TensorXf(grid), "filter_type": "nearest",
+                       "wrap_mode": "repeat", "to_world": mi.ScalarTransform4f((tex_to_world @ nudge).tolist())}}
+
+
+def _checker(m: n.Checker, to_owner: np.ndarray, ctx: _Context) -> _Built:
+    tex_to_world = ctx.owner_to_world @ to_owner
+    to_texture = np.linalg.inv(tex_to_world)
+    even, odd = (_build((s,) if s is not None else (), to_owner, ctx) for s in (m.even, m.odd))
+    key = ("checker", _rounded(to_texture), even.key, odd.key)
+    if ctx.keys_only:
+        return _Built({}, None, key)
+    if even.key == odd.key:
+        return _Built(even.bsdf, even.emission, key)
+    weight = _cell_volume(_parity_grid(1.0, 0.0, 1), tex_to_world)  # 1 -> bsdf_1 = even
+    bsdf = {"type": "blendbsdf", "weight": weight, "bsdf_0": odd.bsdf, "bsdf_1": even.bsdf}
+    emission = None
+    if even.emission is not None or odd.emission is not None:
+        sides = [e or _rgb((0.0, 0.0, 0.0)) for e in (even.emission, odd.emission)]
+        if all(e["type"] == "rgb" for e in sides):
+            emission = _cell_volume(_parity_grid(sides[0]["value"], sides[1]["value"], 3), tex_to_world)
+        else:  # a checker inside a checker: a cell choice between two textures
+            emission = {"type": "boogachecker_texture", "to_texture": matrix_string(to_texture),
+                        "even": sides[0], "odd": sides[1]}
+    return _Built(bsdf, emission, key)
+
+
+def _polygonmapper(m: n.PolygonMapper, to_owner: np.ndarray, ctx: _Context) -> _Built:
+    to_texture = np.linalg.inv(ctx.owner_to_world @ to_owner)
+    r = float(m.reflectivity)
+    key = ("polygonmapper", m.image_path, float(m.xratio), float(m.yratio), float(m.beta), tuple(m.displacement),
+           None if m.normal is None else tuple(m.normal), tuple(m.ambient), tuple(m.specular), int(m.specpow), r,
+           _rounded(to_texture))
+    if ctx.keys_only:
+        return _Built({}, None, key)
+    if ctx.python_plugins:
+        texture = {"type": "boogaplanar", "filename": m.image_path, "to_texture": matrix_string(to_texture),
+                   "xratio": float(m.xratio), "yratio": float(m.yratio), "beta": float(m.beta),
+                   "dx": float(m.displacement[0]), "dy": float(m.displacement[1])}
+        if m.normal is not None:
+            texture["normal"] = " ".join(repr(float(x)) for x in m.normal)
+    else:
+        from .images import load_rgb
+
+        texture = _rgb(load_rgb(m.image_path).reshape(-1, 3).mean(axis=0))  # no projection: the mean colour
+    if r > 0.0:
+        # colour = (1-r)*T*lights + r*C_r + Ks*|R.V|^n: the blend scales the lit part by (1-r),
+        # so its ks is divided by (1-r) to keep Ks whole (r = 1 leaves the mirror only).
+        if r < 1.0 and any(m.specular):
+            lit = _phong(texture, m, [s / (1.0 - r) for s in m.specular], ctx)
+        else:
+            lit = _diffuse(texture)
+        bsdf = {"type": "blendbsdf", "weight": r, "bsdf_0": lit, "bsdf_1": _mirror()}
+    else:
+        bsdf = _diffuse(texture)  # `specular` only acts with reflectivity > 0 (reference 10.1)
+    return _Built(bsdf, _ambient_emission(m.ambient, ctx), key)
+
+
+def _build(items: Sequence[n.Material], to_owner: np.ndarray, ctx: _Context) -> _Built:
+    found = _effective(items, to_owner)
+    if found is None:
+        return _Built(_black(), _emission(ctx.background), ("background",))
+    m, to_owner = found
+    if isinstance(m, n.Constant):
+        return _Built(_black(), _emission(m.color), ("constant", tuple(m.color)))
+    if isinstance(m, n.Matte):
+        return _Built(_diffuse(_rgb(m.diffuse)), _ambient_emission(m.ambient, ctx),
+                      ("matte", tuple(m.ambient), tuple(m.diffuse)))
+    if isinstance(m, n.Phong):
+        key = ("phong", tuple(m.ambient), tuple(m.diffuse), tuple(m.specular), int(m.specpow))
+        # No specular: the built-in diffuse is the same BRDF and the fastest.
+        bsdf = _phong(_rgb(m.diffuse), m, m.specular, ctx) if any(m.specular) else _diffuse(_rgb(m.diffuse))
+        return _Built(bsdf, _ambient_emission(m.ambient, ctx), key)
+    if isinstance(m, n.Whitted):
+        key = ("whitted", tuple(m.ambient), tuple(m.diffuse), float(m.reflectivity), float(m.transparency),
+               float(m.refraction_index))
+        return _Built(_whitted_bsdf(m), _ambient_emission(m.ambient, ctx), key)
+    if isinstance(m, n.Checker):
+        return _checker(m, to_owner, ctx)
+    if isinstance(m, n.PolygonMapper):
+        return _polygonmapper(m, to_owner, ctx)
+    # Shader (and any texture without a mapping): visible, and reported by fallback_reason.
+    return _Built(_diffuse(_rgb(FALLBACK_GREY)), None, ("fallback",))
+
+
+# ------------------------------------------------------------------------------ public API
+
+
+def bsdf_for(material: PosedMaterial | None, background: Sequence[float], ambient: Sequence[float] | None = None,
+             *, python_plugins: bool = True) -> dict:
+    """A Mitsuba BSDF dict for `load_dict`. When the surface shows an unlit colour (constant, no
+    material, Ka*A given `ambient` from `ambient_radiance`) it also holds EMITTER_KEY: an emitter
+    dict the caller must pop (`split_emitter`) and attach to the shape as its "emitter".
+    `python_plugins=False` uses built-in plugins only (faster in scalar variants, less faithful)."""
+    ctx = _Context(np.eye(4) if material is None else np.asarray(material.owner_to_world, dtype=float),
+                   tuple(float(c) for c in background), None if ambient is None else tuple(float(c) for c in ambient),
+                   python_plugins)
+    built = _build(() if material is None else material.materials, np.eye(4), ctx)
+    bsdf = dict(built.bsdf)
+    if built.emission is not None:
+        kind = "boogaunlit" if python_plugins else "area"
+        bsdf[EMITTER_KEY] = {"type": kind, "radiance": built.emission, "sampling_weight": UNLIT_SAMPLING_WEIGHT}
+    return bsdf
+
+
+def split_emitter(bsdf: dict) -> tuple[dict, dict | None]:
+    """(the BSDF dict without EMITTER_KEY, the emitter dict or None); the argument is not changed."""
+    return {k: v for k, v in bsdf.items() if k != EMITTER_KEY}, bsdf.get(EMITTER_KEY)
+
+
+def material_key(material: PosedMaterial | None) -> tuple:
+    """Hashable; shapes with equal keys get equal dicts from `bsdf_for` (for one background and
+    ambient). Texture-space matrices are part of it only for checker and polygonmapper."""
+    if material is None:
+        return ("background",)
+    ctx = _Context(np.asarray(material.owner_to_world, dtype=float), (0.0, 0.0, 0.0), None, True, keys_only=True)
+    return _build(material.materials, np.eye(4), ctx).key
+
+
+def ambient_radiance(ambient_lights: Sequence[tuple[float, Sequence[float]]]) -> list[float] | None:
+    """A = sum of luminance * colour over the ambient lights (pass only those that are on); None
+    without any. Give it to `bsdf_for(..., ambient=A)`, which adds Ka*A to every material."""
+    if not ambient_lights:
+        return None
+    total = [0.0, 0.0, 0.0]
+    for luminance, color in ambient_lights:
+        for i in range(3):
+            total[i] += float(luminance) * float(color[i])
+    return total
+
+
+def fallback_reason(material: PosedMaterial | None) -> str | None:
+    """Why `bsdf_for` renders this material only approximately (for a warning), or None."""
+    if material is None:
+        return None
+    reasons: list[str] = []
+    for m in _flatten(material.materials):
+        if isinstance(m, n.PolygonMapper) and m.image and _is_noop(m):
+            reasons.append(f"{m.loc}: polygonmapper image {m.image!r} not found or unreadable; "
+                           "it leaves the colour unchanged")
+    for m in _reachable(material.materials):
+        if isinstance(m, n.Shader):
+            reasons.append(f"{m.loc}: shader programs are not supported yet; {m.program!r} is rendered as a "
+                           "mid-grey matte")
+        elif isinstance(m, n.Checker) and (m.even is None or m.odd is None):
+            reasons.append(f"{m.loc}: checker without an even or odd texture; those cells show the background")
+        elif not isinstance(m, (n.Constant, n.Matte, n.Phong, n.Whitted, n.Checker, n.PolygonMapper)):
+            reasons.append(f"{m.loc}: unsupported texture {m.keyword!r}; rendered as a mid-grey matte")
+    return "; ".join(dict.fromkeys(reasons)) or None

@@ -1,0 +1,289 @@
+"""The Python Mitsuba plugins BOOGA's materials need (registered per variant by `register_plugins`).
+
+BSDF:     `boogaphong`  classic Phong: kd/pi + ks/pi * |R.V|^n / cos(N.L), cosine-sampled
+Textures: `boogaplanar` polygonmapper's planar image projection (uv computed from the hit point)
+          `boogachecker_texture` BOOGA's 3D cell choice between two child textures (only for the
+                        emission of a checker nested in a checker; checkers otherwise use built-ins)
+Emitter:  `boogaunlit`  an unlit, two-sided surface colour (constant, background, Ka*A)
+
+Matrices travel as strings of 16 numbers (row-major, p' = M @ [x, y, z, 1]) so the dicts stay
+plain data. Every method uses drjit operations only, so the same code runs on the scalar variants
+(Python floats and bools) and, traced, on the wide llvm/cuda variants. Cost: in llvm variants a
+Python plugin is traced once and costs nothing per sample; in scalar variants every call crosses
+into Python under the GIL (measured 10-35x slower for the pixels that hit one; see the package
+docstring), which is why `bsdf_for(..., python_plugins=False)` exists.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Cell borders are nudged by this (texture units) so that a surface lying exactly on a cell
+# plane (a floor at z = 0) falls into one cell instead of flickering between two on float noise.
+CELL_NUDGE = 1e-5
+# The Phong specular term is divided by cos(N.L) (BOOGA does not weight it by N.L, the integrator
+# does); the divisor is clamped so the BRDF stays finite at grazing light (the lobe then fades).
+MIN_COS = 0.01
+# pdf the unlit emitter reports for directions: huge, so that the path integrator's MIS gives a
+# hit after a diffuse or glossy bounce weight ~0 (no glow onto neighbours) while camera rays and
+# mirror/glass chains (delta bounces, where no MIS applies) see the full colour.
+UNLIT_PDF = 1e20
+# Sampling weight of unlit emitters for next-event estimation: ~never chosen next to real lights
+# (they return no light when sampled), but not 0, which Mitsuba rejects when they are alone.
+UNLIT_SAMPLING_WEIGHT = 1e-6
+
+_REGISTERED: set[str] = set()  # variants whose plugins are registered (Mitsuba keeps them per process)
+
+
+def matrix_string(m: np.ndarray) -> str:
+    """A 4x4 matrix as the plugins' `to_texture` string (exact: repr of each float)."""
+    return " ".join(repr(float(x)) for x in np.asarray(m, dtype=float).reshape(16))
+
+
+def parse_matrix(text: str) -> np.ndarray:
+    values = [float(x) for x in text.split()]
+    if len(values) != 16:
+        raise ValueError(f"expected 16 numbers for a 4x4 matrix, got {len(values)}")
+    return np.array(values).reshape(4, 4)
+
+
+def register_plugins() -> None:
+    """Register the plugins for the current Mitsuba variant (idempotent)."""
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant is None:
+        raise RuntimeError("set a Mitsuba variant (mi.set_variant) before registering the BOOGA plugins")
+    if variant in _REGISTERED:
+        return
+    classes = _define(mi)
+    mi.register_bsdf("boogaphong", lambda props: classes["phong"](props))
+    mi.register_texture("boogachecker_texture", lambda props: classes["checker_texture"](props))
+    mi.register_texture("boogaplanar", lambda props: classes["planar"](props))
+    mi.register_emitter("boogaunlit", lambda props: classes["unlit"](props))
+    _REGISTERED.add(variant)
+
+
+def _define(mi):  # the mitsuba module of one variant; returns its classes
+    import drjit as dr
+
+    def affine(m: np.ndarray, p):  # m @ [p, 1] with plain float coefficients
+        r = [[float(x) for x in row] for row in m[:3]]
+        return mi.Point3f(r[0][0] * p.x + r[0][1] * p.y + r[0][2] * p.z + r[0][3],
+                          r[1][0] * p.x + r[1][1] * p.y + r[1][2] * p.z + r[1][3],
+                          r[2][0] * p.x + r[2][1] * p.y + r[2][2] * p.z + r[2][3])
+
+    def linear(m: np.ndarray, v):  # the 3x3 part of m applied to a vector
+        r = [[float(x) for x in row] for row in m[:3]]
+        return mi.Vector3f(r[0][0] * v.x + r[0][1] * v.y + r[0][2] * v.z,
+                           r[1][0] * v.x + r[1][1] * v.y + r[1][2] * v.z,
+                           r[2][0] * v.x + r[2][1] * v.y + r[2][2] * v.z)
+
+    def use_even(to_texture: np.ndarray, p):
+        """BOOGA's checker: k = floor(2x)+floor(2y)+floor(2z) in texture space; k odd -> `even`."""
+        q = affine(to_texture, p)
+        k = (dr.floor(2.0 * q.x + CELL_NUDGE) + dr.floor(2.0 * q.y + CELL_NUDGE)
+             + dr.floor(2.0 * q.z + CELL_NUDGE))
+        return k - 2.0 * dr.floor(0.5 * k) > 0.5
+
+    def zeros(cls):  # dr.zeros cannot build these structs in scalar variants
+        return cls() if mi.variant().startswith("scalar") else dr.zeros(cls)
+
+    def pick(mask, a, b):  # dr.select that also takes Python bools
+        if isinstance(mask, bool):
+            return a if mask else b
+        return dr.select(mask, a, b)
+
+    class Phong(mi.BSDF):
+        """kd/pi + ks/pi * |R.V|^n / max(cos_o, MIN_COS): with a point light of intensity pi*r0^2*c
+        (the translation's calibration) this gives BOOGA's Kd*I*(N.L) + Ks*I*|R.V|^n."""
+
+        def __init__(self, props) -> None:
+            mi.BSDF.__init__(self, props)
+            self.kd = props.get_texture("kd", 0.0)
+            self.ks = props.get_texture("ks", 0.0)
+            self.n = float(props.get("n", 1.0))
+            self.absolute = bool(props.get("absolute", True))
+            flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
+            self.m_components = [flags]
+            self.m_flags = flags
+
+        def _f(self, si, wo, active):  # the BRDF times cos_o
+            cos_i = mi.Frame3f.cos_theta(si.wi)
+            cos_o = mi.Frame3f.cos_theta(wo)
+            r = mi.Vector3f(-si.wi.x, -si.wi.y, si.wi.z)  # mirror of the view direction
+            rv = dr.dot(r, wo)
+            rv = dr.abs(rv) if self.absolute else dr.maximum(rv, 0.0)
+            if self.n == 0:
+                lobe = 1.0
+            elif float(self.n).is_integer():
+                lobe = dr.power(rv, int(self.n))
+            else:
+                lobe = dr.power(rv, self.n)
+            kd = self.kd.eval(si, active)
+            ks = self.ks.eval(si, active)
+            value = kd * (dr.inv_pi * cos_o) + ks * (dr.inv_pi * lobe * cos_o / dr.maximum(cos_o, MIN_COS))
+            ok = active & (cos_i > 0.0) & (cos_o > 0.0)
+            return dr.select(ok, value, 0.0)
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = wo
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+            bs.sampled_component = mi.UInt32(0)
+            # Only the diffuse part carries indirect light: BOOGA's specular term answers point
+            # lights only, and sampling the 1/cos lobe here would add fireflies (measured).
+            value = self.kd.eval(si, active)
+            ok = active & (pdf > 0.0) & (mi.Frame3f.cos_theta(si.wi) > 0.0) & (mi.Frame3f.cos_theta(wo) > 0.0)
+            return bs, dr.select(ok, value, 0.0)
+
+        def eval(self, ctx, si, wo, active=True):
+            return self._f(si, wo, active)
+
+        def pdf(self, ctx, si, wo, active=True):
+            ok = active & (mi.Frame3f.cos_theta(si.wi) > 0.0) & (mi.Frame3f.cos_theta(wo) > 0.0)
+            return dr.select(ok, mi.warp.square_to_cosine_hemisphere_pdf(wo), 0.0)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+        def traverse(self, callback) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return f"BoogaPhong[n={self.n}, absolute={self.absolute}]"
+
+    class TextureBase(mi.Texture):
+        def __init__(self, props) -> None:
+            mi.Texture.__init__(self, props)
+
+        def eval_1(self, si, active=True):
+            return mi.luminance(self.eval(si, active))
+
+        def eval_3(self, si, active=True):
+            return self.eval(si, active)
+
+        def is_spatially_varying(self) -> bool:
+            return True
+
+        def traverse(self, callback) -> None:
+            pass
+
+    class CheckerTexture(TextureBase):
+        def __init__(self, props) -> None:
+            TextureBase.__init__(self, props)
+            self.to_texture = parse_matrix(props.get("to_texture"))
+            self.even = props.get_texture("even", 0.0)
+            self.odd = props.get_texture("odd", 0.0)
+
+        def eval(self, si, active=True):
+            m = use_even(self.to_texture, si.p)
+            return pick(m, self.even.eval(si, active), self.odd.eval(si, active))
+
+        def mean(self) -> float:
+            return 0.5 * (self.even.mean() + self.odd.mean())
+
+        def to_string(self) -> str:
+            return "BoogaCheckerTexture"
+
+    class Planar(TextureBase):
+        """polygonmapper: (u, v) = (p.s, p.t) with s = N x X (or N x Y), t = N x s in texture space,
+        rotated by beta, scaled, displaced, wrapped; the image is looked up bilinearly."""
+
+        def __init__(self, props) -> None:
+            TextureBase.__init__(self, props)
+            from .images import load_rgb
+
+            self.to_texture = parse_matrix(props.get("to_texture"))
+            # Normals go through the inverse transpose of the point map.
+            self.normal_map = np.linalg.inv(self.to_texture[:3, :3]).T
+            normal = props.get("normal", "")
+            self.normal = [float(x) for x in normal.split()] if normal else None
+            self.xratio = float(props.get("xratio", 1.0))
+            self.yratio = float(props.get("yratio", 1.0))
+            self.beta = math.radians(float(props.get("beta", 0.0)))
+            self.dx = float(props.get("dx", 0.0))
+            self.dy = float(props.get("dy", 0.0))
+            pixels = load_rgb(props.get("filename"))
+            self.image = mi.load_dict({"type": "bitmap", "data": mi.TensorXf(pixels), "raw": True,
+                                       "filter_type": "bilinear", "wrap_mode": "repeat"})
+
+        def eval(self, si, active=True):
+            p = affine(self.to_texture, si.p)
+            if self.normal is not None:
+                n = dr.normalize(mi.Vector3f(*self.normal))
+            else:
+                n = dr.normalize(linear(self.normal_map, si.n))
+            s = dr.cross(n, mi.Vector3f(1.0, 0.0, 0.0))
+            s = pick(dr.squared_norm(s) > 1e-12, s, dr.cross(n, mi.Vector3f(0.0, 1.0, 0.0)))
+            t = dr.cross(n, s)
+            pv = mi.Vector3f(p.x, p.y, p.z)
+            u, v = dr.dot(pv, s), dr.dot(pv, t)
+            if self.beta == 0.0:
+                u, v = u * self.xratio, v * self.xratio
+            else:
+                c, sn = math.cos(self.beta), math.sin(self.beta)
+                u, v = (u * c - v * sn) * self.xratio, (u * sn + v * c) * self.yratio
+            u, v = u + self.dx, v + self.dy
+            lookup = dr.zeros(mi.SurfaceInteraction3f)
+            lookup.uv = mi.Point2f(u - dr.floor(u), v - dr.floor(v))
+            return self.image.eval(lookup, active)
+
+        def mean(self) -> float:
+            return self.image.mean()
+
+        def to_string(self) -> str:
+            return "BoogaPlanar"
+
+    class Unlit(mi.Emitter):
+        """A surface that shows `radiance` from both sides and lights nothing (see UNLIT_PDF)."""
+
+        def __init__(self, props) -> None:
+            mi.Emitter.__init__(self, props)
+            self.radiance = props.get_emissive_texture("radiance")
+            self.m_flags = mi.EmitterFlags.Surface | mi.EmitterFlags.SpatiallyVarying
+
+        def eval(self, si, active=True):
+            return self.radiance.eval(si, active)
+
+        def sample_direction(self, it, sample, active=True):
+            ds = zeros(mi.DirectionSample3f)
+            ds.p = it.p
+            ds.n = mi.Normal3f(0.0, 0.0, 1.0)
+            ds.uv = mi.Point2f(0.0, 0.0)
+            ds.time = it.time
+            ds.pdf = mi.Float(0.0)
+            ds.delta = mi.Bool(False)
+            ds.d = mi.Vector3f(0.0, 0.0, 1.0)
+            ds.dist = mi.Float(1.0)
+            return ds, dr.zeros(mi.Color3f)
+
+        def pdf_direction(self, it, ds, active=True):
+            return dr.select(active, mi.Float(UNLIT_PDF), 0.0)
+
+        def eval_direction(self, it, ds, active=True):
+            return dr.zeros(mi.Color3f)
+
+        def sample_ray(self, time, sample1, sample2, sample3, active=True):
+            return zeros(mi.Ray3f), dr.zeros(mi.Color3f)
+
+        def sample_position(self, time, sample, active=True):
+            return zeros(mi.PositionSample3f), dr.zeros(mi.Float)
+
+        def pdf_position(self, ps, active=True):
+            return dr.zeros(mi.Float)
+
+        def traverse(self, callback) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return "BoogaUnlit"
+
+    return {"phong": Phong, "checker_texture": CheckerTexture, "planar": Planar,
+            "unlit": Unlit}

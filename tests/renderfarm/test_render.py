@@ -1,0 +1,200 @@
+"""Real Mitsuba renders at tiny sizes: every corpus scene renders, EXRs carry their provenance,
+and silhouettes land where BOOGA's camera model puts the posed shapes."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bsdl.errors import BSDLError
+from bsdl.parser import parse
+from bsdl.pose import pose
+from renderfarm import backend
+from renderfarm.exr import read_exr
+from renderfarm.render import frame_filename, frame_seed, render_frame
+from renderfarm.translate import RenderSettings
+
+CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"
+SIZE = 40
+
+
+def _corpus_scenes() -> list[Path]:
+    if not CORPUS.is_dir():
+        return []
+    out = []
+    for path in sorted(CORPUS.rglob("*.bsdl3")):
+        try:
+            scene = parse(path)
+        except BSDLError:
+            continue  # fragments meant for #include
+        if pose(scene, 0.0).camera is not None:
+            out.append(path)
+    return out
+
+
+SCENES = _corpus_scenes()
+
+
+@pytest.fixture(scope="module")
+def mi():
+    choice = backend.choose("auto")
+    return backend.activate(choice), choice.variant
+
+
+def _render(mi_variant, path: Path, frame: float, out: Path, spp: int = 4, size: int = SIZE):
+    mi, variant = mi_variant
+    scene = parse(path)
+    settings = RenderSettings(spp=spp, resolution=(size, size))
+    result = render_frame(scene, frame, settings, out, mi, variant=variant)
+    image, header = read_exr(result.path)
+    return scene, result, image, header
+
+
+@pytest.mark.skipif(not SCENES, reason="corpus not available")
+@pytest.mark.parametrize("path", SCENES, ids=[str(p.relative_to(CORPUS)) for p in SCENES])
+def test_corpus_scene_renders_at_frame_0(mi, path: Path, tmp_path: Path) -> None:
+    scene, result, image, header = _render(mi, path, 0.0, tmp_path)
+    assert image.shape == (SIZE, SIZE, 4)
+    assert np.all(np.isfinite(image))
+    assert header["frame"] == 0.0 and header["spp"] == 4 and header["variant"] == mi[1]
+    assert header["scene_hash"] == pose(scene, 0.0).hash
+    assert header["seed"] == frame_seed(path.stem, 0.0)
+
+
+ANIMATED = [p for p in SCENES if "animation" in p.parts]
+
+
+@pytest.mark.skipif(not ANIMATED, reason="corpus not available")
+@pytest.mark.parametrize("path", ANIMATED, ids=[p.name for p in ANIMATED])
+def test_animated_scene_renders_at_a_few_frames(mi, path: Path, tmp_path: Path) -> None:
+    for frame in (2.5, 11.0):
+        _, result, image, _ = _render(mi, path, frame, tmp_path, spp=2, size=24)
+        assert result.path.name == frame_filename(frame)
+        assert np.all(np.isfinite(image))
+
+
+def _project(cam, width: int, height: int, point: np.ndarray) -> tuple[float, float] | None:
+    """Pixel (column, row from the top) of a world point in BOOGA's camera model (reference 8):
+    n forward, v up, u = n x v right; horizontal fov h, vertical from the pixel aspect."""
+    m = cam.to_world
+    u, v, n, eye = m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3]
+    d = point - eye
+    depth = float(d @ n)
+    if depth <= 1e-9:
+        return None
+    h, vfov = cam.fov_deg
+    du = 2 * math.tan(math.radians(h) / 2) / width
+    dv = 2 * math.tan(math.radians(vfov) / 2) / height
+    if cam.type == "orthographic":
+        x = float(d @ u) / du + width / 2
+        y = float(d @ v) / dv + height / 2
+    else:
+        x = float(d @ u) / depth / du + width / 2
+        y = float(d @ v) / depth / dv + height / 2
+    return x, height - y
+
+
+def _projected_box(posed, width: int, height: int):
+    xs, ys = [], []
+    for shape in posed.shapes:
+        lo, hi = shape.bbox
+        for corner in np.array(np.meshgrid(*zip(lo, hi))).T.reshape(-1, 3):
+            p = _project(posed.camera, width, height, corner)
+            if p is None:
+                return None  # a shape reaches behind the eye: its projection is unbounded
+            xs.append(p[0])
+            ys.append(p[1])
+    if not xs:
+        return None
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+@pytest.mark.skipif(not SCENES, reason="corpus not available")
+@pytest.mark.parametrize("path", SCENES, ids=[str(p.relative_to(CORPUS)) for p in SCENES])
+def test_silhouettes_lie_inside_the_projected_bounds(mi, path: Path, tmp_path: Path) -> None:
+    """Every covered pixel (alpha > 0) lies inside the union of the posed shapes' projected
+    world boxes: a wrong fov, a mirrored or upside-down view, or misplaced geometry fails."""
+    scene, _, image, _ = _render(mi, path, 0.0, tmp_path, spp=4, size=SIZE)
+    posed = pose(scene, 0.0)
+    box = _projected_box(posed, SIZE, SIZE)
+    if box is None:
+        pytest.skip("geometry reaches behind the camera; projected bounds are unbounded")
+    alpha = image[..., 3]
+    rows, cols = np.nonzero(alpha > 0.05)
+    if len(rows) == 0:
+        assert box[1] < 0 or box[0] > SIZE or box[3] < 0 or box[2] > SIZE or not posed.shapes
+        return
+    margin = 1.5
+    assert cols.min() + 0.5 >= box[0] - margin and cols.max() + 0.5 <= box[1] + margin
+    assert rows.min() + 0.5 >= box[2] - margin and rows.max() + 0.5 <= box[3] + margin
+
+
+ORIENTATION = """
+using 3D;
+camera { {view} { eye [0,-10,0]; lookat [0,0,0]; up [0,0,1]; fov {fov}; resolution (48, 32); } {background} }
+pointLight (1, [1,1,1]) { position [0,-10,10]; }
+sphere (.4, [2, 0, 1]) { matte { diffuse [1,1,1]; } }
+"""
+
+
+@pytest.mark.parametrize("view", ["perspective", "orthographic"])
+def test_orientation_up_is_up_and_right_is_right(mi, tmp_path: Path, view: str) -> None:
+    """A ball right of and above the view axis (camera on -y looking at the origin, z up) must
+    appear in the upper right of the image, at the pixel BOOGA's camera model predicts."""
+    path = tmp_path / "orient.bsdl3"
+    # Orthographic: the visible width is 2 tan(fov/2) world units (fov 143 is about 6 units).
+    fov = "40" if view == "perspective" else "143"
+    path.write_text(ORIENTATION.replace("{view}", view).replace("{fov}", fov).replace("{background}", ""))
+    mi_, variant = mi
+    scene = parse(path)
+    result = render_frame(scene, 0.0, RenderSettings(spp=8), tmp_path, mi_, variant=variant)
+    image, _ = read_exr(result.path)
+    assert image.shape == (32, 48, 4)
+    rows, cols = np.nonzero(image[..., 3] > 0.5)
+    assert len(rows) > 0
+    posed = pose(scene, 0.0)
+    expect = _project(posed.camera, 48, 32, np.array([2.0, 0.0, 1.0]))
+    assert expect is not None
+    assert abs((cols.mean() + 0.5) - expect[0]) < 1.0
+    assert abs((rows.mean() + 0.5) - expect[1]) < 1.0
+    assert cols.mean() > 24 and rows.mean() < 16
+
+
+def test_background_is_composited_and_alpha_kept(mi, tmp_path: Path) -> None:
+    path = tmp_path / "bg.bsdl3"
+    path.write_text(ORIENTATION.replace("{view}", "perspective").replace("{fov}", "40").replace(
+        "{background}", "background [.25, .5, .75];"))
+    mi_, variant = mi
+    result = render_frame(parse(path), 0.0, RenderSettings(spp=4), tmp_path, mi_, variant=variant)
+    image, _ = read_exr(result.path)
+    corner = image[0, 0]
+    assert corner[3] == 0.0
+    assert np.allclose(corner[:3], [0.25, 0.5, 0.75])
+
+
+def test_rerender_gives_identical_pixels(mi, tmp_path: Path) -> None:
+    if not SCENES:
+        pytest.skip("corpus not available")
+    path = CORPUS / "animation" / "swing.bsdl3"
+    _, _, first, _ = _render(mi, path, 3.5, tmp_path / "a")
+    _, _, again, _ = _render(mi, path, 3.5, tmp_path / "b")
+    assert np.array_equal(first, again)
+    _, _, other, _ = _render(mi, path, 4.0, tmp_path / "c")
+    assert not np.array_equal(first, other)
+
+
+def test_scalar_backend_renders_in_a_fresh_process(tmp_path: Path) -> None:
+    """The scalar fallback works on any machine (one variant per process, hence a subprocess)."""
+    path = tmp_path / "s.bsdl3"
+    path.write_text(ORIENTATION.replace("{view}", "perspective").replace("{fov}", "40").replace("{background}", ""))
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", "render", str(path), "--variant", "scalar_rgb",
+                        "--spp", "2", "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    image, header = read_exr(tmp_path / "out" / frame_filename(0.0))
+    assert header["variant"] == "scalar_rgb"
+    assert image[..., 3].max() > 0.5
