@@ -26,8 +26,12 @@ test: setup
 test-all: setup
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m ''
 
+# The main job with its defaults: the swing's animation window (one 24-frame cycle) into render/swing/.
 demo: setup
-	$(BIN)/render-anim info scenes/swing.bsdl3
+	$(BIN)/render-anim scenes/swing.bsdl3
+
+gallery: setup
+	$(BIN)/python -m renderfarm.gallery --out render/gallery.png
 
 bench: setup
 	$(BIN)/python bench/parse.py

@@ -35,7 +35,18 @@ from .keywords import GLOBAL, KEYWORDS, THREE_D, AttrSpec, KeywordSpec
 from .lexer import SourceMap, Token, literal_separator_offset
 from .signatures import TYPE_NAMES, Signature, convert, count_message
 from .transforms_parse import from_rows, rotation, rotation_x, rotation_y_booga, rotation_z, scaling, then, translation
-from .values import BUILTINS, Builtin, Drand48, ExpressionError, Value, binary, make_vector, negate, type_name
+from .values import (
+    BUILTINS,
+    Builtin,
+    Drand48,
+    ExpressionError,
+    Value,
+    binary,
+    format_value,
+    make_vector,
+    negate,
+    type_name,
+)
 
 # Real scenes nest a few dozen levels; the limit keeps every later (recursive) pass safe.
 MAX_NESTING = 256
@@ -529,6 +540,13 @@ def _check_params(head: Head, keyword: str, signatures: tuple[Signature, ...], i
         converted: list[Value] = []
         for i, (value, slot) in enumerate(zip(head.params, slots)):
             c = convert(value, slot.code)
+            if c is not None and not _finite(c):
+                # 1/0, 0/0, pow(10, 400): IEEE values the original passed on undefined (and that
+                # would crash int() conversions and the renderer here).
+                if first_error is None:
+                    first_error = _Rejected(f"specifier {keyword}: {i + 1}. parameter is not a finite number "
+                                            f"({format_value(c)})", _param_loc(head, i), BSDLValueError)
+                break
             if c is not None and slot.code == "C" and any(x < 0 for x in c):
                 if first_error is None:
                     first_error = _Rejected(f"specifier {keyword}: negative component for color value",
@@ -546,6 +564,15 @@ def _check_params(head: Head, keyword: str, signatures: tuple[Signature, ...], i
             return converted
     assert first_error is not None
     raise first_error
+
+
+def _finite(value: Value) -> bool:
+    """False for a real, or a vector or matrix with a component, that is inf or nan."""
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, tuple):
+        return all(_finite(v) for v in value)
+    return True
 
 
 def _param_loc(head: Head, index: int) -> Loc:

@@ -180,12 +180,15 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
             mesh: MeshData = merge(group["meshes"])
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
                                   "normals": mesh.normals, "bsdf": bsdf, **extra}
-        if group["spheres"]:
-            centers = np.array([s[0] for s in group["spheres"]])
-            scales = np.array([s[1] for s in group["spheres"]])
-            quats = np.array([s[2] for s in group["spheres"]])
-            desc[f"spheres_{gi}"] = {"type": "ellipsoids", "extent": 1.0, "centers": centers, "scales": scales,
-                                     "quaternions": quats, "bsdf": bsdf, **extra}
+        spheres = group["spheres"]
+        # Mitsuba's dict parser first tries a (3, 3) tensor as a colour and prints nanobind
+        # warnings; a group of exactly three spheres is therefore split 2 + 1.
+        for part, chunk in enumerate([spheres[:2], spheres[2:]] if len(spheres) == 3 else [spheres]):
+            if chunk:
+                desc[f"spheres_{gi}_{part}"] = {
+                    "type": "ellipsoids", "extent": 1.0, "centers": np.array([s[0] for s in chunk]),
+                    "scales": np.array([s[1] for s in chunk]), "quaternions": np.array([s[2] for s in chunk]),
+                    "bsdf": bsdf, **extra}
         reason = materials.fallback_reason(group["material"])
         if reason:
             warnings.append(reason)
@@ -230,9 +233,11 @@ def _mesh(mi, name: str, spec: dict[str, Any]):  # noqa: ANN001, ANN202
     mesh = mi.Mesh(name, vertex_count=len(positions), face_count=len(faces), props=props,
                    has_vertex_normals=normals is not None, has_vertex_texcoords=False)
     params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float(np.ascontiguousarray(positions, dtype=np.float32).ravel())
-    params["faces"] = mi.UInt(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
+    # The buffers' own types: mi.Float / mi.UInt in JIT variants, dynamic scalar arrays in scalar_rgb.
+    float_buffer, index_buffer = type(params["vertex_positions"]), type(params["faces"])
+    params["vertex_positions"] = float_buffer(np.ascontiguousarray(positions, dtype=np.float32).ravel())
+    params["faces"] = index_buffer(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
     if normals is not None:
-        params["vertex_normals"] = mi.Float(np.ascontiguousarray(normals, dtype=np.float32).ravel())
+        params["vertex_normals"] = float_buffer(np.ascontiguousarray(normals, dtype=np.float32).ravel())
     params.update()
     return mesh

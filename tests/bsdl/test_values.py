@@ -406,3 +406,39 @@ def test_namespace_redefinition_warns(parse_scene) -> None:
 def test_constants_in_the_global_namespace_are_found_from_3d(parse_scene) -> None:
     scene = parse_scene("const r 4;\nusing 3D;\nsphere(r, [0,0,0]);\nsphere(::r, [0,0,0]);\n")
     assert [o.radius for o in scene.objects] == [4.0, 4.0]
+
+
+# ------------------------------------------------------------------------------ non-finite values
+
+
+def test_division_by_zero_is_ieee(parse_scene) -> None:
+    """The original does not check division by zero; the value is inf (or nan for 0/0)."""
+    assert value_of(parse_scene, "1/0")[0] == "inf"
+    assert value_of(parse_scene, "-1/0")[0] == "-inf"
+    assert value_of(parse_scene, "0/0")[0] == "nan"
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        "camera { perspective { resolution (1/0, 10); }; };",
+        "camera { perspective { resolution (0/0, 10); }; };",
+        "multiobject(1/0, [1,0,0]) { sphere(1, [0,0,0]); };",
+        "multiobject(2, [0/0,0,0]) { sphere(1, [0,0,0]); };",
+        "grid([1/0,1,1]) { sphere(1, [0,0,0]); };",
+        "triangleList [0/0,1,1] { triangle([0,0,0],[1,0,0],[0,1,0]); };",
+        "sphere(1, [0,0,0]) { phong { specpow 1/0; }; };",
+        "sphere(1, [0,0,0]) { polygonmapper { specpow 0/0; ambient [0,0,0]; }; };",
+        "cycle { action (0, 1/0, 0) { cycling; }; sphere(1, [0,0,0]); };",
+        "sphere(pow(10, 400), [0,0,0]);",
+        "sphere(1, [exp(1000), 0, 0]);",
+        "sphere(1, [0,0,0]) { matrix [[1,0,0],[0,1,0],[0,0,1],[1/0,0,0]]; };",
+    ],
+)
+def test_non_finite_parameters_are_rejected(body: str, parse_scene) -> None:
+    """inf and nan parameters must not crash integer conversions or reach the renderer."""
+    scene = parse_scene(f"using 3D;\n{body}\n")
+    assert any("not a finite number" in w.message for w in scene.warnings)
+    from bsdl.info import summarize
+
+    summarize(scene)

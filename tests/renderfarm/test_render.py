@@ -198,3 +198,52 @@ def test_scalar_backend_renders_in_a_fresh_process(tmp_path: Path) -> None:
     image, header = read_exr(tmp_path / "out" / frame_filename(0.0))
     assert header["variant"] == "scalar_rgb"
     assert image[..., 3].max() > 0.5
+
+
+NON_SIMILAR = [("animation/growAround.bsdl3", 5.0), ("animation/shearAround.bsdl3", 5.0),
+               ("animation/shearAround.bsdl3", 12.5), ("animation/growAround.bsdl3", 17.0)]
+
+
+@pytest.mark.skipif(not SCENES, reason="corpus not available")
+@pytest.mark.parametrize(("name", "frame"), NON_SIMILAR)
+def test_grown_and_sheared_frames_match_the_posed_geometry(mi, tmp_path: Path, name: str, frame: float) -> None:
+    """Frames whose world transforms are not similarities (per-axis grow, shear) are tessellated
+    or drawn as ellipsoids; their silhouettes still lie inside the posed shapes' projected boxes."""
+    path = CORPUS / name
+    scene, _, image, _ = _render(mi, path, frame, tmp_path, spp=4, size=SIZE)
+    posed = pose(scene, frame)
+    assert any(not _similar(s.to_world) for s in posed.shapes), "the frame should hold a non-similar transform"
+    box = _projected_box(posed, SIZE, SIZE)
+    assert box is not None
+    rows, cols = np.nonzero(image[..., 3] > 0.05)
+    assert len(rows) > 0
+    assert cols.min() + 0.5 >= box[0] - 1.5 and cols.max() + 0.5 <= box[1] + 1.5
+    assert rows.min() + 0.5 >= box[2] - 1.5 and rows.max() + 0.5 <= box[3] + 1.5
+
+
+def _similar(m: np.ndarray) -> bool:
+    g = m[:3, :3].T @ m[:3, :3]
+    return bool(np.allclose(g, np.eye(3) * g[0, 0], atol=1e-9 * max(1.0, g[0, 0])))
+
+
+def test_motion_blur_averages_time_samples(mi, tmp_path: Path) -> None:
+    """A moving ball with --motion-blur smears along its path: its alpha covers more pixels,
+    more thinly, than the sharp frame, at the same total sample count."""
+    path = tmp_path / "blur.bsdl3"
+    path.write_text("""using 3D;
+camera { perspective { eye [0,-10,0]; lookat [0,0,0]; fov 60; resolution (48, 32); } }
+pointLight (1, [1,1,1]) { position [0,-10,10]; }
+move { action (0, 1) { direction ([4,0,0]); } sphere (.5, [-2,0,0]) { matte { diffuse [1,1,1]; } } }
+""")
+    mi_, variant = mi
+    scene = parse(path)
+    sharp = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "a", mi_, variant=variant)
+    blurred = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "b", mi_, variant=variant,
+                           motion_blur=8, shutter=0.5)
+    a, _ = read_exr(sharp.path)
+    b, header = read_exr(blurred.path)
+    assert header["motion_blur"] == 8
+    covered_a = (a[..., 3] > 0.02).sum()
+    covered_b = (b[..., 3] > 0.02).sum()
+    assert covered_b > 1.3 * covered_a
+    assert abs(a[..., 3].sum() - b[..., 3].sum()) < 0.2 * a[..., 3].sum()  # same ball, spread out

@@ -35,7 +35,7 @@ PARSE_LIMIT_S = 20
 @contextlib.contextmanager
 def time_limit(seconds: int) -> Iterator[None]:
     def expired(signum, frame):  # noqa: ANN001
-        raise AssertionError(f"parse did not finish within {seconds} s")
+        raise AssertionError(f"did not finish within {seconds} s")
 
     previous = signal.signal(signal.SIGALRM, expired)
     signal.alarm(seconds)
@@ -59,7 +59,8 @@ def check_parse(path: Path, **options: object) -> bsdl.Scene | bsdl.BSDLError:
     assert isinstance(scene, bsdl.Scene)
     for warning in scene.warnings:
         assert isinstance(warning.format(), str)
-    summarize(scene)  # what `render-anim info` does with it
+    with time_limit(PARSE_LIMIT_S):
+        summarize(scene)  # what `render-anim info` does with it
     return scene
 
 
@@ -362,13 +363,15 @@ def test_recursive_file_proxy_chain(tmp_path: Path) -> None:
 
 
 def test_many_definitions_used_exponentially(tmp_path: Path) -> None:
-    """Definitions nest shared geometry: 2^40 uses must not be expanded anywhere."""
+    """Definitions nest shared geometry: 2^40 uses must not be expanded by the parser, nor by
+    `render-anim info`'s summary."""
     lines = ["using 3D;", "define d0 sphere(1, [0,0,0]);"]
     lines += [f"define d{i} list {{ d{i - 1}; d{i - 1} {{ translate [1,0,0]; }}; }};" for i in range(1, 41)]
     path = tmp_path / "dag.bsdl3"
     path.write_text("\n".join([*lines, "d40;"]) + "\n")
-    started = time.perf_counter()
-    scene = check_parse(path)
-    summary = summarize(scene)
+    with time_limit(10):
+        scene = bsdl.parse(path)
+    assert scene.objects[0].target.items[0].target is scene.objects[0].target.items[1].target
+    with time_limit(5):
+        summary = summarize(scene)
     assert summary["primitives"] == {"sphere": 2 ** 40}
-    assert time.perf_counter() - started < 10

@@ -1,0 +1,76 @@
+"""Per-frame render time: our whole pipeline (pose, translate, load, render, EXR) against a plain
+Mitsuba script that loads and renders the same translated dict; llvm against scalar.
+
+    .venv/bin/python bench/render.py [--variant llvm_ad_rgb|scalar_rgb] [--frames 8] [--size 256] [--spp 16]
+
+Without --variant it runs itself once per variant in a fresh process (one variant per process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = [ROOT / "scenes" / "swing.bsdl3", ROOT.parent / "shared" / "corpus" / "animation" / "action.bsdl3",
+          ROOT.parent / "shared" / "corpus" / "molecules" / "benzen.bsdl3"]
+
+
+def run(variant: str, frames: int, size: int, spp: int) -> None:
+    from bsdl.parser import parse
+    from bsdl.pose import pose
+    from renderfarm import backend
+    from renderfarm.render import frame_seed, render_frame
+    from renderfarm.translate import RenderSettings, load, translate
+
+    choice = backend.choose(variant)
+    mi = backend.activate(choice)
+    settings = RenderSettings(spp=spp, resolution=(size, size), python_plugins=variant != "scalar_rgb")
+    for path in SCENES:
+        if not path.exists():
+            continue
+        scene = parse(path)
+        values = [i * 0.5 for i in range(frames)]
+        ours, plain = [], []
+        with tempfile.TemporaryDirectory() as tmp:
+            cache: dict = {}
+            render_frame(scene, values[0], settings, Path(tmp), mi, variant=choice.variant, cache=cache)  # warm-up
+            for f in values:
+                t = time.perf_counter()
+                render_frame(scene, f, settings, Path(tmp), mi, variant=choice.variant, cache=cache)
+                ours.append(time.perf_counter() - t)
+            descs = [translate(pose(scene, f, cache=cache), settings) for f in values]
+            for f, desc in zip(values, descs):
+                t = time.perf_counter()
+                img = mi.render(load(desc, mi), seed=frame_seed(path.stem, f), spp=spp)
+                np.array(img)
+                plain.append(time.perf_counter() - t)
+        o, p = statistics.median(ours), statistics.median(plain)
+        print(f"{choice.variant:<12} {path.name:<16} ours {o:7.3f} s  plain mitsuba {p:7.3f} s  "
+              f"overhead {100 * (o - p) / p:+6.1f} %")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--variant")
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--size", type=int, default=256)
+    ap.add_argument("--spp", type=int, default=16)
+    args = ap.parse_args()
+    if args.variant:
+        run(args.variant, args.frames, args.size, args.spp)
+        return
+    for variant in ("llvm_ad_rgb", "scalar_rgb"):
+        subprocess.run([sys.executable, __file__, "--variant", variant, "--frames", str(args.frames),
+                        "--size", str(args.size), "--spp", str(args.spp)], check=False)
+
+
+if __name__ == "__main__":
+    main()
