@@ -576,22 +576,22 @@ def _finite(value: Value) -> bool:
 
 
 def _param_loc(head: Head, index: int) -> Loc:
-    """Where parameter `index` is: at its separator ('(' or ','), or the name for a single value."""
-    if index < len(head.param_tokens):
-        token = head.param_tokens[index]
-        loc = head.builder.loc(token)
-        if token.type == "PARAMS":
-            # One token holds the whole literal list: find the separator before element `index`.
-            loc = Loc(loc.file, loc.line, loc.column + literal_separator_offset(str(token), index))
-        if token.type in ("PARAMS", "LPAR", "COMMA"):
-            # Point at the value itself, just after its separator.
-            line = head.builder.source_map.source_line(loc.file, loc.line) or ""
-            col = loc.column  # 1-based column of the separator
-            while col < len(line) and line[col] in " \t":
-                col += 1
-            return Loc(loc.file, loc.line, col + 1)
-        return loc
-    return head.where
+    """Where parameter `index` starts: just after its separator ('(' or ','), or at the name for
+    a single value. Found in the preprocessed line, then mapped to the original column."""
+    if index >= len(head.param_tokens):
+        return head.where
+    token = head.param_tokens[index]
+    if token.type not in ("PARAMS", "LPAR", "COMMA"):
+        return head.builder.loc(token)
+    column = token.column
+    if token.type == "PARAMS":
+        column += literal_separator_offset(str(token), index)  # the separator inside the list
+    source_map = head.builder.source_map
+    line = source_map._output_text(token.line) or ""
+    column += 1
+    while column <= len(line) and line[column - 1] in " \t":
+        column += 1
+    return source_map.exact(token.line, column, None)
 
 
 class _Children:

@@ -3,22 +3,34 @@
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 from collections import Counter
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
 from . import nodes as n
 
 
-def iter_nodes(roots: tuple[n.Object, ...]):  # noqa: ANN201 - a generator of (node, depth)
+def iter_nodes(roots: tuple[n.Object, ...], *, unique: bool = True):  # noqa: ANN201 - yields (node, depth)
     """Depth-first pre-order over objects, following instances into their definitions.
-    Iterative, so no scene can exhaust Python's recursion limit."""
+    Iterative, so no scene can exhaust Python's recursion limit. With `unique` (the default)
+    a node shared by several instances is visited once, at its first use: definitions used
+    inside definitions can multiply the paths exponentially (2^40 uses of a ball)."""
     stack = [(obj, 0) for obj in reversed(roots)]
+    seen: set[int] = set()
     while stack:
         node, depth = stack.pop()
+        if unique:
+            if id(node) in seen:
+                continue
+            seen.add(id(node))
         yield node, depth
         stack.extend((child, depth + 1) for child in reversed(node.children))
+
+
+def expanded_shape_count(roots: tuple[n.Object, ...]) -> int:
+    """How many primitives the scene expands to with every use of a definition (memoised)."""
+    return sum(count_objects(roots).primitives.values())
 
 
 def first_camera(scene: n.Scene) -> n.Camera | None:

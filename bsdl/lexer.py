@@ -14,7 +14,7 @@ from collections.abc import Iterator
 
 from lark.lexer import Lexer
 
-from .errors import Diagnostics, Loc, BSDLSyntaxError, read_source_line
+from .errors import BSDLSyntaxError, Diagnostics, Loc, read_source_line
 
 KEYWORDS = {"define": "DEFINE", "const": "CONST", "namespace": "NAMESPACE", "verbatim": "VERBATIM", "using": "USING"}
 PUNCTUATION = {
@@ -94,6 +94,9 @@ class SourceMap:
         self.files: list[str] = [main_file]
         self.bases: list[int] = [1]
         self._lines: dict[str, list[str] | None] = {}
+        self.text = ""  # the preprocessed text (set by the parser; used to map columns exactly)
+        self._out_starts: list[int] | None = None
+        self._aligned: dict[tuple, list[int] | bool] = {}
 
     def add_marker(self, out_line: int, file: str | None, line: int) -> None:
         """Record a marker: the preprocessed line after `out_line` is `line` of `file`."""
@@ -107,12 +110,107 @@ class SourceMap:
         return Loc(self.files[i], self.bases[i] + out_line - self.starts[i], column)
 
     def exact(self, out_line: int, column: int, text: str | None) -> Loc:
-        """Like `locate`, but finds the token in the original line, since cpp removes comments
-        and squeezes blanks: the occurrence nearest the output column is taken."""
-        return self.refine(self.locate(out_line, column), text or "")
+        """Like `locate`, but with the column in the original line: cpp removes comments and
+        squeezes blanks, so the preprocessed line is aligned with the original one."""
+        loc = self.locate(out_line, column)
+        aligned = self._align(out_line, column, loc)
+        if aligned is not None:
+            return Loc(loc.file, loc.line, aligned)
+        return self._nearest(loc, text or "")
 
     def refine(self, loc: Loc, text: str) -> Loc:
-        """The exact column of `text` near `loc` in the original line (see `exact`)."""
+        """The exact column of a position whose column is still the preprocessed one."""
+        out_line = self._output_line(loc)
+        if out_line is not None:
+            aligned = self._align(out_line, loc.column, loc)
+            if aligned is not None:
+                return Loc(loc.file, loc.line, aligned)
+        return self._nearest(loc, text)
+
+    def _output_line(self, loc: Loc) -> int | None:
+        for i in range(len(self.starts) - 1, -1, -1):
+            if self.files[i] == loc.file and self.bases[i] <= loc.line:
+                out = self.starts[i] + loc.line - self.bases[i]
+                if i + 1 >= len(self.starts) or out < self.starts[i + 1]:
+                    return out
+        return None
+
+    def _output_text(self, out_line: int) -> str | None:
+        """Line `out_line` of the preprocessed text."""
+        if not self.text:
+            return None
+        if self._out_starts is None:
+            starts = [0]
+            find = self.text.find
+            pos = find("\n")
+            while pos >= 0:
+                starts.append(pos + 1)
+                pos = find("\n", pos + 1)
+            self._out_starts = starts
+        if not 1 <= out_line <= len(self._out_starts):
+            return None
+        start = self._out_starts[out_line - 1]
+        end = self.text.find("\n", start)
+        return self.text[start:] if end < 0 else self.text[start:end]
+
+    def _align(self, out_line: int, column: int, loc: Loc) -> int | None:
+        """The original column of preprocessed column `column` (see `_alignment`)."""
+        key = (out_line, loc.file, loc.line)
+        cached = self._aligned.get(key)
+        if cached is None:
+            cached = self._alignment(out_line, loc)
+            if len(self._aligned) > 64:
+                self._aligned.clear()
+            self._aligned[key] = cached
+        if cached is False or not 1 <= column <= len(cached):
+            return None
+        mapped = cached[column - 1]
+        return None if mapped < 0 else mapped + 1
+
+    def _alignment(self, out_line: int, loc: Loc) -> list[int] | bool:
+        """For each preprocessed column the original one (-1 for blanks), by walking both lines:
+        blanks are skipped on both sides and comments in the original; every other character
+        must agree (strings verbatim). False if they do not (a macro expansion, a comment that
+        spans lines): then the nearest occurrence is used instead."""
+        out = self._output_text(out_line)
+        orig = self.source_line(loc.file, loc.line)
+        if out is None or orig is None:
+            return False
+        mapping = [-1] * (len(out) + 1)
+        i = j = 0
+        n_out, n_orig = len(out), len(orig)
+        blanks = " \t\r\f\v"
+        while True:
+            while i < n_out and out[i] in blanks:
+                i += 1
+            while True:
+                while j < n_orig and orig[j] in blanks:
+                    j += 1
+                if orig.startswith("/*", j):
+                    close = orig.find("*/", j + 2)
+                    if close < 0:
+                        return False
+                    j = close + 2
+                else:
+                    break
+            mapping[i] = j
+            if i >= n_out:
+                return mapping
+            if j >= n_orig or out[i] != orig[j]:
+                return False
+            if out[i] == '"':
+                close_out, close_orig = out.find('"', i + 1), orig.find('"', j + 1)
+                if close_out < 0 or close_orig < 0 or out[i:close_out] != orig[j:close_orig]:
+                    return False
+                for k in range(close_out - i + 1):
+                    mapping[i + k] = j + k
+                i, j = close_out + 1, close_orig + 1
+                continue
+            i += 1
+            j += 1
+
+    def _nearest(self, loc: Loc, text: str) -> Loc:
+        """Fallback: the occurrence of `text` nearest the column in the original line."""
         line = self.source_line(loc.file, loc.line)
         if line is None or not text:
             return loc

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import threading
 from pathlib import Path
@@ -94,7 +95,8 @@ class _LALRDriver:
         states = self.states
         state_stack = [self.start]
         value_stack: list = []
-        for token in tokens:
+        end = self.end
+        for token in itertools.chain(tokens, (Token("$END", "", 0, 1, 1),)):
             ttype = token.type
             while True:
                 row = states[state_stack[-1]]
@@ -114,25 +116,9 @@ class _LALRDriver:
                     children = []
                 value_stack.append(callback(children))
                 state_stack.append(states[state_stack[-1]][origin][1])
-        end_token = Token("$END", "", 0, 1, 1)
-        while True:
-            row = states[state_stack[-1]]
-            act = row.get("$END")
-            if act is None:
-                raise UnexpectedToken(end_token, self.accepts(state_stack))
-            if act[0]:
-                raise AssertionError("shift on $END")
-            size, callback, origin = act[1]
-            if size:
-                children = value_stack[-size:]
-                del state_stack[-size:]
-                del value_stack[-size:]
-            else:
-                children = []
-            value_stack.append(callback(children))
-            state_stack.append(states[state_stack[-1]][origin][1])
-            if state_stack[-1] == self.end:
-                return value_stack[-1]
+                if ttype == "$END" and state_stack[-1] == end:
+                    return value_stack[-1]
+        raise AssertionError("the LALR loop ended without accepting")
 
 
 class _ParserPool:
@@ -182,6 +168,7 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
                 engine: str) -> tuple[list[n.Object], SceneBuilder, int, str]:
     source = preprocess(scene_file, diagnostics, engine)
     source_map = SourceMap(scene_file)
+    source_map.text = source.text
     parser, builder, lexer = _POOL.get(len(proxy_stack))
     builder.reset(source_map, diagnostics, scene_file, table, proxy_stack)
     lexer.source_map, lexer.diagnostics = source_map, diagnostics

@@ -180,7 +180,7 @@ class PosePlan:
                 statics = statics[:-1] + [statics[-1] @ poser.local(node)]
             here = f"{path}/{node.keyword}" if path else node.keyword
 
-            def item() -> int:
+            def item(statics: list = statics, slots: list = slots) -> int:
                 self.items.append(_Item(statics, slots))
                 return len(self.items) - 1
 
@@ -202,12 +202,9 @@ class PosePlan:
                 continue
             if isinstance(node, n.MultiObject):
                 if node.child is not None:
-                    from .pose import _replica_offsets
+                    from .pose import replica_shifts
 
-                    offsets = _replica_offsets(node.replicas)
-                    for i, offset in reversed(list(enumerate(offsets))):
-                        shift = np.eye(4)
-                        shift[:3, 3] = offset
+                    for i, shift in reversed(replica_shifts(node)):
                         stack.append((node.child, statics[:-1] + [statics[-1] @ shift], slots, material, f"{here}#{i}"))
                 continue
             for child in reversed(poser.children(node)):

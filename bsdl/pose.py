@@ -20,7 +20,7 @@ import numpy as np
 from . import nodes as n
 from .actions import ActionTiming, compute_ticks, tumble_parameter, tumble_timing_warnings
 from .cycle import cycle_index, morph_mix, morph_weight
-from .errors import BSDLLimitError, BSDLUnsupportedError
+from .errors import BSDLLimitError
 from .functions import EPSILON, ModellingFunction
 from .info import first_camera as _first_camera_node  # noqa: F401 - re-exported for callers
 from .nurbs import InterpolationCurve, NurbsCurve, NurbsError
@@ -428,6 +428,17 @@ class _Poser:
         return (_interpolate(a, b, K, self),)
 
 
+def replica_shifts(node: n.MultiObject) -> list[tuple[int, np.ndarray]]:
+    """(index, 4x4 shift) of each copy of a multiobject's child, in document order. Copies are
+    shifted in the multiobject's own space, after the child's own transform."""
+    shifts = []
+    for i, offset in enumerate(_replica_offsets(node.replicas)):
+        shift = np.eye(4)
+        shift[:3, 3] = offset
+        shifts.append((i, shift))
+    return shifts
+
+
 def _replica_offsets(replicas: tuple[tuple[int, n.Vec3], ...]) -> list[np.ndarray]:
     offsets = [np.zeros(3)]
     for count, d in replicas:
@@ -510,6 +521,13 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
         raise ValueError(f"unknown compat mode {compat!r}")
     booga = compat == "booga"
     cache = cache if cache is not None else {}
+    if "expanded" not in cache:
+        from .info import expanded_shape_count
+
+        cache["expanded"] = expanded_shape_count(scene.objects)
+        if cache["expanded"] > MAX_SHAPES:
+            raise BSDLLimitError(f"the scene expands to {cache['expanded']} shapes through its definitions "
+                                 f"(more than {MAX_SHAPES})", scene.objects[0].loc)
     if not booga and not walk:
         plan = _plan_for(scene, cache)
         if plan is not None:
@@ -551,11 +569,7 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
             continue
         if isinstance(node, n.MultiObject):
             if node.child is not None:
-                offsets = _replica_offsets(node.replicas)
-                for i, offset in reversed(list(enumerate(offsets))):
-                    shift = np.eye(4)
-                    shift[:3, 3] = offset
-                    # Replicas are shifted in the multiobject's own space, after the child's transform.
+                for i, shift in reversed(replica_shifts(node)):
                     stack.append((node.child, world @ shift, material, f"{here}#{i}", depth + 1))
             continue
         for child in reversed(poser.children(node)):

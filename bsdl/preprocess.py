@@ -68,6 +68,10 @@ def preprocess(scene_file: str, diagnostics: Diagnostics, engine: str = "auto") 
     return _run_pcpp(scene_file, diagnostics)
 
 
+def _size_text(size: int) -> str:
+    return f"{size >> 20} MiB" if size >= 1 << 20 else f"{size} bytes"
+
+
 def _decode(data: bytes) -> str:
     # Scenes from 1996 are often Latin-1 (German comments); UTF-8 first, Latin-1 never fails.
     try:
@@ -91,7 +95,7 @@ def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> Preprocesse
                 if size > MAX_OUTPUT_BYTES:
                     proc.kill()
                     raise BSDLLimitError(
-                        f"preprocessed scene exceeds {MAX_OUTPUT_BYTES >> 20} MiB (runaway macro expansion?)",
+                        f"preprocessed scene exceeds {_size_text(MAX_OUTPUT_BYTES)} (runaway macro expansion?)",
                         Loc(scene_file, 0, 0),
                     )
                 chunks.append(chunk)

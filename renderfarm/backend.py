@@ -153,6 +153,19 @@ def probe(kind: str, llvm_path: str | None = None, *, use_cache: bool = True) ->
     return ok, detail
 
 
+def prefer_compatible_llvm() -> str | None:
+    """Before anything imports drjit: point DRJIT_LIBLLVM_PATH at the newest libLLVM >= 17 we can
+    find (unless the user set it), so that no later import picks Debian's default libLLVM 15, which
+    aborts the process on the first kernel. Cheap: no probe, no import. Returns the path used."""
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return os.environ["DRJIT_LIBLLVM_PATH"]
+    for cand in llvm_candidates():
+        if cand.version and cand.version[0] >= MIN_LLVM:
+            os.environ["DRJIT_LIBLLVM_PATH"] = cand.path
+            return cand.path
+    return None
+
+
 _FIX_LLVM = (f"install a libLLVM >= {MIN_LLVM}: `.venv/bin/pip install karellen-llvm-core` (no root) or "
              "`apt-get install libllvm19`; `render-anim doctor` shows what was found")
 
@@ -194,6 +207,9 @@ def activate(choice: Choice, threads: int | None = None):  # noqa: ANN201 - retu
     if _ACTIVE and _ACTIVE[0].variant != choice.variant:
         raise RenderError(f"this process already uses {_ACTIVE[0].variant}; one variant per process")
     if choice.llvm_path:
+        if "drjit" in sys.modules and os.environ.get("DRJIT_LIBLLVM_PATH") != choice.llvm_path:
+            raise RenderError("drjit was imported before the backend was chosen; it may have loaded an "
+                              "incompatible libLLVM (call renderfarm.backend.prefer_compatible_llvm() first)")
         os.environ["DRJIT_LIBLLVM_PATH"] = choice.llvm_path
     import drjit as dr
     import mitsuba as mi

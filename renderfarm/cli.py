@@ -269,9 +269,9 @@ def _resolution(text: str | None) -> tuple[int, int] | None:
 @main.command()
 def doctor() -> None:
     """What render-anim found on this machine (variants, libLLVM, GPU, ffmpeg, cpp) and how to fix it."""
-    from . import backend
-
     from bsdl.preprocess import find_cpp
+
+    from . import backend
 
     click.echo("libLLVM candidates (drjit's LLVM backend needs >= 17):")
     for cand in backend.llvm_candidates() or []:

@@ -32,15 +32,24 @@ FUZZ = settings(max_examples=150, deadline=None, database=None,
 PARSE_LIMIT_S = 20
 
 
+class Timeout(Exception):
+    pass
+
+
 @contextlib.contextmanager
-def time_limit(seconds: int) -> Iterator[None]:
+def time_limit(seconds: int, what: str = "parse") -> Iterator[None]:
+    """Fail (cleanly: a traceback through the interrupted frame can upset pytest) when the
+    block runs longer than `seconds`."""
+
     def expired(signum, frame):  # noqa: ANN001
-        raise AssertionError(f"did not finish within {seconds} s")
+        raise Timeout
 
     previous = signal.signal(signal.SIGALRM, expired)
     signal.alarm(seconds)
     try:
         yield
+    except Timeout:
+        pytest.fail(f"{what} did not finish within {seconds} s", pytrace=False)
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
@@ -59,8 +68,8 @@ def check_parse(path: Path, **options: object) -> bsdl.Scene | bsdl.BSDLError:
     assert isinstance(scene, bsdl.Scene)
     for warning in scene.warnings:
         assert isinstance(warning.format(), str)
-    with time_limit(PARSE_LIMIT_S):
-        summarize(scene)  # what `render-anim info` does with it
+    with time_limit(PARSE_LIMIT_S, "summarize (render-anim info)"):
+        summarize(scene)
     return scene
 
 
@@ -372,6 +381,6 @@ def test_many_definitions_used_exponentially(tmp_path: Path) -> None:
     with time_limit(10):
         scene = bsdl.parse(path)
     assert scene.objects[0].target.items[0].target is scene.objects[0].target.items[1].target
-    with time_limit(5):
+    with time_limit(5, "summarize() of 2^40 shared uses (it walks every path through the definitions)"):
         summary = summarize(scene)
     assert summary["primitives"] == {"sphere": 2 ** 40}

@@ -324,7 +324,10 @@ def test_times_zero_repeats_every_period(scenes, fn, S, length, W, eighths, turn
     a = pose(scene, f).shapes[0].to_world
     b = pose(scene, f + turns * P).shapes[0].to_world
     gain = pose(scene, E).shapes[0].to_world[:3, 3] - pose(scene, S).shapes[0].to_world[:3, 3]
-    np.testing.assert_allclose(b[:3, 3], a[:3, 3] + turns * gain, rtol=0, atol=CLOSE)
+    # sqrt(|2t - 1|) has an infinite slope at t = 1/2: a 1e-16 rounding of the phase there (the
+    # original's own operation order, walker and plan alike) becomes ~1e-8 in the value.
+    atol = 1e-6 if fn == "sqrt" else CLOSE
+    np.testing.assert_allclose(b[:3, 3], a[:3, 3] + turns * gain, rtol=0, atol=atol)
     np.testing.assert_array_equal(b[:3, :3], a[:3, :3])
 
 
