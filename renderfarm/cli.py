@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from pathlib import Path
 
 import click
 
@@ -198,7 +199,7 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--frames", "frames_spec", default=None, help="Frames: values and half-open ranges (default: the "
               "animation window at step 1; a static scene: frame 0).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-              help="Output folder (default render/<scene stem>/).")
+              help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it.")
 @click.option("--spp", type=click.IntRange(1), default=16, show_default=True, help="Samples per pixel.")
 @click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
 @click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
@@ -210,46 +211,144 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
               help="Shutter interval in frames (with --motion-blur).")
 @click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers.")
-@click.option("--threads", type=click.IntRange(1), default=None, help="Render threads (default: all cores).")
+@click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: one per core).")
+@click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker.")
+@click.option("--force", is_flag=True, help="Re-render frames even if they are current.")
+@click.option("--retries", type=click.IntRange(0), default=2, show_default=True,
+              help="Retries of a frame whose worker died.")
+@click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
+              help="Frames a worker renders before it is replaced.")
+@click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
+@click.option("--quiet", is_flag=True, help="No progress display.")
+@click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output.")
 @_scene_options
 def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, resolution: str | None, variant: str,
-           max_depth: int, seed: int, motion_blur: int, shutter: float, compat: str | None, threads: int | None,
+           max_depth: int, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
+           threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
            strict: bool, preprocessor: str) -> None:
-    """Render frames of SCENE into EXR files."""
+    """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
     from pathlib import Path
 
     from bsdl.info import animation_window
 
-    from . import RenderError, backend
+    from . import RenderError, backend, farm
     from .frames import parse_frames
-    from .render import render_frame
+    from .manifest import Manifest
+    from .progress import Progress
     from .translate import RenderSettings
+    from .worker import FrameTask, WorkerSetup
 
-    parsed = _parse(scene, strict, preprocessor)
-    _print_warnings(parsed)
+    parsed = _parse(scene, strict, preprocessor)  # fail fast, before any worker starts
+    if not log_json:
+        _print_warnings(parsed)
     try:
         if frames_spec is None:
             window = animation_window(parsed)
             frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
         else:
             frames = parse_frames(frames_spec)
-        res = _resolution(resolution)
+        settings = RenderSettings(spp=spp, max_depth=max_depth, resolution=_resolution(resolution), compat=compat)
         choice = backend.choose(variant)
         if choice.warning:
             click.echo(f"warning: {choice.warning}", err=True)
-        mi = backend.activate(choice, threads)
-        settings = RenderSettings(spp=spp, max_depth=max_depth, resolution=res, compat=compat)
         out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
-        cache: dict = {}
-        for f in frames:
-            result = render_frame(parsed, f, settings, out, mi, variant=choice.variant, cache=cache,
-                                  motion_blur=motion_blur, shutter=shutter, base_seed=seed)
-            click.echo(f"frame {f:g}: {result.path} ({result.seconds:.2f} s)")
+        manifest = Manifest(out, str(Path(scene).resolve()))
+        farm.cleanup_partial_files(out)
+        fp_settings = {**settings.fingerprint(), "variant": choice.variant, "motion_blur": motion_blur,
+                       "shutter": shutter if motion_blur > 1 else None, "versions": _versions(),
+                       "python_plugins": choice.variant != "scalar_rgb"}
+        fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
+        count = workers or farm.default_workers()
+        setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads)
+        executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after)
+
+        def task(f: float) -> FrameTask:
+            return FrameTask(f, str(out.resolve()), settings, motion_blur, shutter, seed)
+
+        progress = Progress(len(frames), quiet=quiet, as_json=log_json)
+        try:
+            report = farm.run(frames, fingerprints, manifest, executor, task, force=force, retries=retries,
+                              on_event=progress.event)
+        except KeyboardInterrupt:
+            executor.shutdown(cancel=True)
+            progress.close()
+            click.echo(f"interrupted: finished frames are kept in {out}; run the same command to resume", err=True)
+            sys.exit(130)
+        executor.shutdown()
+        progress.close()
+        if not log_json:
+            click.echo(f"{len(report.rendered)} rendered, {len(report.skipped)} skipped (current), "
+                       f"{len(report.failed)} failed, in {report.seconds:.1f} s -> {out}", err=quiet)
+        movie_path = None
+        if not no_movie and manifest.done_frames():
+            movie_path = _assemble(out, manifest, quiet or log_json)
+        if log_json:
+            click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
+                                   "failed": {str(k): v for k, v in report.failed.items()},
+                                   "seconds": report.seconds, "movie": str(movie_path) if movie_path else None}))
+        if report.failed:
+            spec = ",".join(f"{f!r}" for f in sorted(report.failed))
+            click.echo(f"error: {len(report.failed)} frame(s) failed: {spec}", err=True)
+            for f, why in sorted(report.failed.items()):
+                click.echo(f"  frame {f:g}: {why}", err=True)
+            click.echo(f"re-render them with: render-anim {scene} --frames {spec} --out {out}", err=True)
+            sys.exit(1)
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
         sys.exit(2)
     except bsdl.BSDLError as err:
         _fail(err)
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"render-anim": __version__}
+    for package in ("mitsuba", "drjit"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = "missing"
+    return out
+
+
+def _assemble(out, manifest, quiet: bool, settings=None, path=None):  # noqa: ANN001, ANN202
+    from .movie import MovieSettings, assemble
+
+    settings = settings or MovieSettings()
+    movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
+    report = assemble(manifest.done_frames(), movie, settings)
+    if not quiet:
+        for note in report.notes:
+            click.echo(f"note: {note}", err=True)
+        click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps)")
+    return report.path
+
+
+@main.command()
+@click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--fps", type=click.FloatRange(0.01), default=24.0, show_default=True, help="Frames per second.")
+@click.option("--format", "fmt", type=click.Choice(["mp4", "mpg"]), default="mp4", show_default=True,
+              help="H.264 .mp4, or MPEG-1 .mpg (the thesis' format).")
+@click.option("--exposure", type=float, default=0.0, show_default=True, help="Exposure in stops.")
+@click.option("--allow-gaps", is_flag=True, help="Assemble even if frames are missing from the sequence.")
+@click.option("--output", "output", type=click.Path(dir_okay=False), default=None,
+              help="Movie file (default: beside OUT_DIR, named after it).")
+def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None) -> None:
+    """(Re)assemble the movie from the EXR frames recorded in OUT_DIR's manifest."""
+    from . import RenderError
+    from .manifest import Manifest
+    from .movie import MovieSettings
+
+    try:
+        manifest = Manifest(Path(out_dir))
+        if not manifest.done_frames():
+            raise RenderError(f"{out_dir}: no finished frames in its manifest")
+        _assemble(Path(out_dir), manifest, False, MovieSettings(fps=fps, format=fmt, exposure=exposure,
+                                                                allow_gaps=allow_gaps), output)
+    except RenderError as err:
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
 
 
 def _resolution(text: str | None) -> tuple[int, int] | None:

@@ -1,0 +1,291 @@
+"""The render farm on one machine: frames to worker processes, results into the output folder.
+
+`LocalExecutor` is the one small interface the rest uses (concurrent.futures-style: `submit`
+returns a Future, `shutdown` stops): it keeps N worker processes, each rendering one frame at a
+time, so a worker that dies (segfault, kill, out of memory) costs exactly the frame it held;
+that frame's Future fails with WorkerDied and the worker is replaced. Workers are recycled after
+a number of frames or when their memory grows past a limit (Mitsuba leaks slowly across
+renders). A Dask executor can stand in for it later without touching `run`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Any
+
+from . import RenderError
+from .manifest import FrameRecord, Manifest, fingerprint
+from .render import frame_filename, frame_seed
+from .worker import FrameTask, WorkerSetup, serve
+
+
+class WorkerDied(RenderError):
+    """The worker process rendering a frame exited without answering."""
+
+
+class FrameFailed(RenderError):
+    """Rendering a frame raised an error in the worker."""
+
+
+@dataclass(slots=True)
+class _Worker:
+    process: Any
+    conn: Any
+    ready: bool = False
+    task: FrameTask | None = None
+    future: Future | None = None
+    done: int = 0
+    rss: int = 0
+    started: float = 0.0
+
+
+class LocalExecutor:
+    """N spawned worker processes rendering frames (see the module docstring)."""
+
+    def __init__(self, setup: WorkerSetup, workers: int, *, recycle_after: int = 200,
+                 recycle_rss: int = 4 << 30) -> None:
+        self.setup = setup
+        self.size = max(1, workers)
+        self.recycle_after = recycle_after
+        self.recycle_rss = recycle_rss
+        self.ctx = mp.get_context("spawn")
+        self.queue: deque[tuple[FrameTask, Future]] = deque()
+        self.workers: list[_Worker] = []
+        self.lock = threading.Lock()
+        self.closed = False
+        self.setup_error: str | None = None
+        self.thread = threading.Thread(target=self._loop, name="render-farm", daemon=True)
+        self.thread.start()
+
+    # The interface.
+
+    def submit(self, task: FrameTask) -> Future:
+        future: Future = Future()
+        with self.lock:
+            if self.closed:
+                raise RenderError("the executor is shut down")
+            self.queue.append((task, future))
+        return future
+
+    def in_progress(self) -> list[float]:
+        """The frame each busy worker holds (for the progress display)."""
+        with self.lock:
+            return [w.task.frame for w in self.workers if w.task is not None]
+
+    def shutdown(self, cancel: bool = True) -> None:
+        with self.lock:
+            self.closed = True
+            if cancel:
+                while self.queue:
+                    _, fut = self.queue.popleft()
+                    fut.cancel()
+        self.thread.join(timeout=30)
+        for w in self.workers:
+            self._stop(w, kill=True)
+
+    # The dispatcher thread.
+
+    def _spawn(self) -> _Worker:
+        parent, child = self.ctx.Pipe()
+        process = self.ctx.Process(target=serve, args=(child, self.setup), daemon=True)
+        process.start()
+        child.close()
+        return _Worker(process, parent, started=time.monotonic())
+
+    def _stop(self, w: _Worker, kill: bool = False) -> None:
+        try:
+            if not kill and w.process.is_alive():
+                w.conn.send(None)
+                w.process.join(timeout=10)
+        except (OSError, BrokenPipeError, EOFError):
+            pass
+        if w.process.is_alive():
+            w.process.kill()
+            w.process.join(timeout=10)
+        w.conn.close()
+
+    def _loop(self) -> None:
+        while True:
+            with self.lock:
+                if self.closed and not any(w.task for w in self.workers):
+                    return
+                if self.setup_error:
+                    while self.queue:
+                        _, fut = self.queue.popleft()
+                        fut.set_exception(RenderError(f"a render worker failed to start: {self.setup_error}"))
+                wanted = min(self.size, len(self.queue) + sum(1 for w in self.workers if w.task))
+                while len(self.workers) < wanted and not self.setup_error:
+                    self.workers.append(self._spawn())
+                for w in self.workers:
+                    if w.ready and w.task is None and self.queue:
+                        task, fut = self.queue.popleft()
+                        if not fut.set_running_or_notify_cancel():
+                            continue
+                        w.task, w.future = task, fut
+                        try:
+                            w.conn.send(task)
+                        except (OSError, BrokenPipeError):
+                            pass  # the death is noticed below
+            if not self.workers:
+                time.sleep(0.05)
+                continue
+            sentinels = {w.process.sentinel: w for w in self.workers}
+            conns = {w.conn: w for w in self.workers}
+            ready = wait(list(conns) + list(sentinels), timeout=0.2)
+            for obj in ready:
+                w = conns.get(obj) or sentinels.get(obj)
+                if w is None or w not in self.workers:
+                    continue
+                if obj is w.conn:
+                    try:
+                        message = w.conn.recv()
+                    except (EOFError, OSError):
+                        self._died(w)
+                        continue
+                    self._handle(w, message)
+                elif not w.process.is_alive() and not w.conn.poll():
+                    self._died(w)
+
+    def _handle(self, w: _Worker, message: tuple) -> None:
+        kind = message[0]
+        if kind == "ready":
+            w.ready, w.rss = True, message[2]
+            return
+        if kind == "setup-error":
+            with self.lock:
+                self.setup_error = message[1]
+            self._retire(w)
+            return
+        fut, w.task, w.future = w.future, None, None
+        w.rss = message[-1]
+        w.done += 1
+        if kind == "done":
+            _, frame, name, seed, seconds, scene_hash, rss = message
+            fut.set_result({"frame": frame, "file": name, "seed": seed, "seconds": seconds, "scene_hash": scene_hash,
+                            "pid": w.process.pid, "rss": rss})
+        else:
+            fut.set_exception(FrameFailed(message[2]))
+        if w.done >= self.recycle_after or (self.recycle_rss and w.rss > self.recycle_rss):
+            self._retire(w)  # a fresh worker replaces it on demand
+
+    def _retire(self, w: _Worker) -> None:
+        with self.lock:
+            if w in self.workers:
+                self.workers.remove(w)
+        self._stop(w)
+
+    def _died(self, w: _Worker) -> None:
+        code = w.process.exitcode
+        with self.lock:
+            if w in self.workers:
+                self.workers.remove(w)
+        if w.future is not None:
+            w.future.set_exception(WorkerDied(f"worker {w.process.pid} died (exit code {code}) while rendering "
+                                              f"frame {w.task.frame:g}"))
+        elif not w.ready:
+            with self.lock:
+                self.setup_error = self.setup_error or f"worker {w.process.pid} exited with code {code} at start-up"
+        self._stop(w, kill=True)
+
+
+@dataclass(slots=True)
+class FarmReport:
+    rendered: list[float] = field(default_factory=list)
+    skipped: list[float] = field(default_factory=list)
+    failed: dict[float, str] = field(default_factory=dict)
+    retried: int = 0
+    seconds: float = 0.0
+    render_seconds: float = 0.0
+
+
+def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest, executor: LocalExecutor,
+        make_task: Callable[[float], FrameTask], *, force: bool = False, retries: int = 2,
+        on_event: Callable[[str, dict], None] | None = None) -> FarmReport:
+    """Render the frames that are missing or stale (or all with `force`) through `executor`,
+    recording each finished frame in the manifest as soon as it is written. A frame whose worker
+    dies is retried on a fresh worker up to `retries` times, then reported as failed."""
+    report = FarmReport()
+    started = time.perf_counter()
+    emit = on_event or (lambda kind, data: None)
+    todo = []
+    for f in frames:
+        if not force and manifest.is_current(frame_filename(f), fingerprints[f]):
+            report.skipped.append(f)
+        else:
+            todo.append(f)
+    emit("plan", {"total": len(frames), "todo": len(todo), "skipped": len(report.skipped)})
+    attempts: dict[float, int] = {}
+    pending = {executor.submit(make_task(f)): f for f in todo}
+    try:
+        while pending:
+            done_now = [fut for fut in list(pending) if fut.done()]
+            if not done_now:
+                time.sleep(0.05)
+                emit("tick", {"in_progress": executor.in_progress()})
+                continue
+            for fut in done_now:
+                f = pending.pop(fut)
+                exc = fut.exception()
+                if exc is None:
+                    r = fut.result()
+                    manifest.record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done"))
+                    report.rendered.append(f)
+                    report.render_seconds += r["seconds"]
+                    emit("frame", {"frame": f, **r})
+                elif isinstance(exc, WorkerDied) and attempts.get(f, 0) < retries:
+                    attempts[f] = attempts.get(f, 0) + 1
+                    report.retried += 1
+                    emit("retry", {"frame": f, "error": str(exc), "attempt": attempts[f]})
+                    pending[executor.submit(make_task(f))] = f
+                else:
+                    report.failed[f] = str(exc)
+                    manifest.record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
+                    emit("failed", {"frame": f, "error": str(exc)})
+    finally:
+        report.seconds = time.perf_counter() - started
+    return report
+
+
+def default_workers() -> int:
+    """One single-threaded worker per core: 2 processes x 1 thread beat 1 x 2 by about 10% on
+    this machine's 2 cores in llvm (mitsuba-notes 6)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def cleanup_partial_files(folder: Path) -> int:
+    """Remove temporary frame files a killed run left behind (finished frames are never temporary)."""
+    count = 0
+    for tmp in Path(folder).glob(".frame_*.exr.tmp"):
+        try:
+            tmp.unlink()
+            count += 1
+        except OSError:
+            pass
+    return count
+
+
+def frame_fingerprints(scene, frames: list[float], settings_fp: dict[str, Any], base_seed: int,  # noqa: ANN001
+                       compat: str | None) -> dict[float, str]:
+    """Each frame's fingerprint: its posed-scene hash (cheap with the pose plan), the render
+    settings and versions, and its seed."""
+    from bsdl.pose import pose
+
+    cache: dict = {}
+    out = {}
+    stem = Path(scene.path).stem
+    for f in frames:
+        posed = pose(scene, f, compat=compat, cache=cache)
+        out[f] = fingerprint(posed.hash, {**settings_fp, "seed": frame_seed(stem, f, base_seed)})
+    return out

@@ -1,0 +1,73 @@
+"""A render worker process: parses the scene once, activates the backend once, then renders the
+frames it is sent, one at a time, and reports each result (or error) back.
+
+Runs in a `spawn`ed process (never forked: drjit's thread pool does not survive a fork)."""
+
+from __future__ import annotations
+
+import os
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True, slots=True)
+class WorkerSetup:
+    scene_path: str
+    preprocessor: str
+    variant: str
+    llvm_path: str | None
+    threads: int
+
+
+@dataclass(frozen=True, slots=True)
+class FrameTask:
+    frame: float
+    out_dir: str
+    settings: Any  # translate.RenderSettings
+    motion_blur: int
+    shutter: float
+    base_seed: int
+
+
+def rss_bytes() -> int:
+    """This process's resident memory (Linux; 0 where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
+    """The worker's main loop: one message in (a FrameTask or None to stop), one message out."""
+    try:
+        from bsdl.parser import parse
+
+        from . import backend
+        from .render import render_frame
+
+        choice = backend.Choice(setup.variant, "chosen by the farm", setup.llvm_path)
+        mi = backend.activate(choice, setup.threads)
+        scene = parse(setup.scene_path, preprocessor=setup.preprocessor)
+        cache: dict = {}
+        conn.send(("ready", os.getpid(), rss_bytes()))
+    except BaseException as exc:  # noqa: BLE001 - report any set-up failure to the parent
+        conn.send(("setup-error", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
+        return
+    crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")  # test hook: a frame that kills its worker
+    while True:
+        task = conn.recv()
+        if task is None:
+            return
+        if crash_frame is not None and float(crash_frame) == task.frame:
+            os.kill(os.getpid(), 9)
+        try:
+            result = render_frame(scene, task.frame, task.settings, Path(task.out_dir), mi, variant=setup.variant,
+                                  cache=cache, motion_blur=task.motion_blur, shutter=task.shutter,
+                                  base_seed=task.base_seed)
+            conn.send(("done", task.frame, result.path.name, result.seed, result.seconds, result.scene_hash,
+                       rss_bytes()))
+        except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
+            conn.send(("error", task.frame, f"{type(exc).__name__}: {exc}", traceback.format_exc(), rss_bytes()))

@@ -1,0 +1,197 @@
+"""The farm with real worker processes: EXR sequence, manifest, resume, stale frames, crashes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bsdl.parser import parse
+from renderfarm import backend, farm
+from renderfarm.exr import read_exr
+from renderfarm.manifest import Manifest
+from renderfarm.render import frame_filename
+from renderfarm.translate import RenderSettings
+from renderfarm.worker import FrameTask, WorkerSetup
+
+SCENE = """using 3D;
+camera { perspective { eye [0,-12,3]; lookat [0,0,1]; resolution (32, 32); } background [.2,.2,.3]; }
+pointLight (1, [1,1,1]) { position [5,-10,10]; }
+polygon ([-5,-5,0],[5,-5,0],[5,5,0],[-5,5,0]) { matte { diffuse [.3,.6,.3]; } }
+move { action (0, 8) { direction ([DX,0,0]); } sphere (1, [-2,0,1]) { matte { diffuse [.8,.2,.2]; } } }
+"""
+
+
+def write_scene(folder: Path, dx: str = "4") -> Path:
+    path = folder / "roll.bsdl3"
+    path.write_text(SCENE.replace("DX", dx))
+    return path
+
+
+def cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "renderfarm.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_render_sequence_manifest_and_resume(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "4", "--workers", "2", "--out", str(out), "--no-movie")
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in out.glob("*.exr"))
+    assert names == sorted(frame_filename(k * 0.5) for k in range(8))
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(manifest["frames"]) == 8 and all(f["status"] == "done" for f in manifest["frames"].values())
+    image, header = read_exr(out / frame_filename(1.5))
+    assert image.shape == (32, 32, 4) and header["frame"] == 1.5 and header["spp"] == 4
+    # Second run: nothing to do.
+    r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "4", "--out", str(out), "--no-movie")
+    assert r.returncode == 0 and "0 rendered, 8 skipped" in r.stdout + r.stderr
+    # Changed settings make every frame stale.
+    r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "2", "--out", str(out), "--no-movie")
+    assert "8 rendered, 0 skipped" in r.stdout + r.stderr
+
+
+def test_changed_scene_rerenders_only_stale_frames(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path, "4")
+    out = tmp_path / "out"
+    assert cli(str(scene), "--frames", "0:3", "--spp", "2", "--out", str(out), "--no-movie").returncode == 0
+    write_scene(tmp_path, "6")  # the move changes every frame but 0 (its ticks are 0 there)
+    r = cli(str(scene), "--frames", "0:3", "--spp", "2", "--out", str(out), "--no-movie", "--log-json")
+    assert r.returncode == 0, r.stderr
+    events = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
+    summary = events[-1]
+    assert summary["skipped"] == [0.0] and sorted(summary["rendered"]) == [1.0, 2.0]
+
+
+def test_rerendering_a_range_gives_the_same_pixels(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    assert cli(str(scene), "--frames", "0:4", "--spp", "4", "--out", str(out), "--no-movie").returncode == 0
+    before = {f: read_exr(out / frame_filename(f))[0] for f in (1.0, 2.0)}
+    r = cli(str(scene), "--frames", "1:3", "--spp", "4", "--out", str(out), "--no-movie", "--force")
+    assert r.returncode == 0 and "2 rendered" in r.stdout + r.stderr
+    for f, image in before.items():
+        assert np.array_equal(read_exr(out / frame_filename(f))[0], image)
+
+
+def test_interrupted_run_resumes_with_the_missing_frames(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:40", "--spp", "16", "--resolution",
+            "96x96", "--workers", "1", "--out", str(out), "--no-movie", "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        manifest = out / "manifest.json"
+        if manifest.exists() and len(json.loads(manifest.read_text())["frames"]) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    finished = {name for name, rec in json.loads((out / "manifest.json").read_text())["frames"].items()
+                if rec["status"] == "done"}
+    assert 2 <= len(finished) < 40
+    assert not list(out.glob(".*.tmp"))  # no half-written frame is left behind
+    for name in finished:
+        read_exr(out / name)  # every recorded frame is complete
+    r = cli(str(scene), "--frames", "0:40", "--spp", "16", "--resolution", "96x96", "--out", str(out),
+            "--no-movie", "--log-json")
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert len(summary["skipped"]) == len(finished)
+    assert len(summary["rendered"]) == 40 - len(finished)
+
+
+def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
+    """SIGKILL the worker in the middle of a frame: that frame is retried on a fresh worker and
+    the run completes."""
+    scene_path = write_scene(tmp_path)
+    scene = parse(scene_path)
+    out = tmp_path / "out"
+    frames = [float(f) for f in range(6)]
+    choice = backend.choose("auto")
+    setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1)
+    executor = farm.LocalExecutor(setup, 2)
+    settings = RenderSettings(spp=64, resolution=(64, 64))
+    killed: list[int] = []
+
+    def on_event(kind: str, data: dict) -> None:
+        if kind == "tick" and not killed:
+            with executor.lock:
+                busy = [w for w in executor.workers if w.task is not None]
+            if busy:
+                killed.append(busy[0].process.pid)
+                os.kill(busy[0].process.pid, signal.SIGKILL)
+
+    fps = farm.frame_fingerprints(scene, frames, {"spp": 64}, 0, None)
+    report = farm.run(frames, fps, Manifest(out), executor,
+                      lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0), on_event=on_event)
+    executor.shutdown()
+    assert killed and report.retried >= 1
+    assert not report.failed and sorted(report.rendered) == frames
+    assert all((out / frame_filename(f)).exists() for f in frames)
+
+
+def test_a_frame_that_always_kills_its_worker_is_reported(tmp_path: Path, monkeypatch) -> None:
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    # The worker process reads this and dies with SIGKILL when it meets frame 2 (a stand-in for a
+    # frame that crashes Mitsuba every time).
+    env = {**os.environ, "RENDER_ANIM_TEST_CRASH_FRAME": "2"}
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:4", "--spp", "2",
+                        "--out", str(out), "--no-movie", "--retries", "1"], capture_output=True, text=True,
+                       timeout=300, env=env)
+    assert r.returncode == 1
+    assert "1 frame(s) failed: 2.0" in r.stderr
+    assert f"--frames 2.0 --out {out}" in r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
+
+
+def test_bad_scene_fails_before_any_worker_starts(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.bsdl3"
+    bad.write_text("using 3D;\nsphere (1, [0,0,0]) {\n")
+    r = cli(str(bad), "--frames", "0:2", "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "syntax error" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def probe_movie(path: Path) -> tuple[int, int, int, float]:
+    """(frames, width, height, duration in s) of a movie, decoded with the bundled ffmpeg."""
+    import re
+
+    from renderfarm.movie import ffmpeg_exe
+
+    info = subprocess.run([ffmpeg_exe(), "-hide_banner", "-i", str(path)], capture_output=True, text=True).stderr
+    size = re.search(r"Video: .*?, (\d+)x(\d+)", info)
+    d = re.search(r"Duration: (\d+):(\d+):([\d.]+)", info)
+    width, height = int(size[1]), int(size[2])
+    raw = subprocess.run([ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-i", str(path), "-f", "rawvideo",
+                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    return len(raw) // (width * height * 3), width, height, int(d[1]) * 3600 + int(d[2]) * 60 + float(d[3])
+
+
+def test_corpus_animation_end_to_end_with_movie(tmp_path: Path) -> None:
+    """The everyday command on a corpus animation: EXRs, manifest, and an H.264 movie of the right
+    length; then a partial re-render re-assembles the movie from all frames on disk."""
+    corpus = Path(__file__).resolve().parents[3] / "shared" / "corpus" / "animation" / "windmill.bsdl3"
+    if not corpus.exists():
+        pytest.skip("corpus not available")
+    out = tmp_path / "windmill"
+    r = cli(str(corpus), "--frames", "0:6:0.5", "--resolution", "48x32", "--spp", "4", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    movie = tmp_path / "windmill.mp4"
+    frames, width, height, duration = probe_movie(movie)
+    assert (frames, width, height) == (12, 48, 32)
+    assert duration == pytest.approx(0.5, abs=0.05)
+    before = movie.stat().st_mtime_ns
+    r = cli(str(corpus), "--frames", "2:3:0.5", "--resolution", "48x32", "--spp", "4", "--out", str(out), "--force")
+    assert r.returncode == 0 and "2 rendered" in r.stdout + r.stderr
+    assert probe_movie(movie)[0] == 12 and movie.stat().st_mtime_ns != before
