@@ -4,8 +4,8 @@
 returns a Future, `shutdown` stops): it keeps N worker processes, each rendering one frame at a
 time, so a worker that dies (segfault, kill, out of memory) costs exactly the frame it held;
 that frame's Future fails with WorkerDied and the worker is replaced. Workers are recycled after
-a number of frames or when their memory grows past a limit (Mitsuba leaks slowly across
-renders). A Dask executor can stand in for it later without touching `run`.
+a number of frames or when their memory has grown by more than a limit since start-up (Mitsuba
+is known to leak across many renders in one process). A Dask executor can stand in for it later without touching `run`.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ class _Worker:
     future: Future | None = None
     done: int = 0
     rss: int = 0
+    rss_ready: int = 0  # after start-up: growth beyond it is what recycling watches
     started: float = 0.0
 
 
@@ -52,11 +53,11 @@ class LocalExecutor:
     """N spawned worker processes rendering frames (see the module docstring)."""
 
     def __init__(self, setup: WorkerSetup, workers: int, *, recycle_after: int = 200,
-                 recycle_rss: int = 4 << 30) -> None:
+                 recycle_growth: int = 1 << 30) -> None:
         self.setup = setup
         self.size = max(1, workers)
         self.recycle_after = recycle_after
-        self.recycle_rss = recycle_rss
+        self.recycle_growth = recycle_growth
         self.ctx = mp.get_context("spawn")
         self.queue: deque[tuple[FrameTask, Future]] = deque()
         self.workers: list[_Worker] = []
@@ -158,7 +159,7 @@ class LocalExecutor:
     def _handle(self, w: _Worker, message: tuple) -> None:
         kind = message[0]
         if kind == "ready":
-            w.ready, w.rss = True, message[2]
+            w.ready, w.rss, w.rss_ready = True, message[2], message[2]
             return
         if kind == "setup-error":
             with self.lock:
@@ -174,7 +175,7 @@ class LocalExecutor:
                             "pid": w.process.pid, "rss": rss})
         else:
             fut.set_exception(FrameFailed(message[2]))
-        if w.done >= self.recycle_after or (self.recycle_rss and w.rss > self.recycle_rss):
+        if w.done >= self.recycle_after or (self.recycle_growth and w.rss - w.rss_ready > self.recycle_growth):
             self._retire(w)  # a fresh worker replaces it on demand
 
     def _retire(self, w: _Worker) -> None:
