@@ -16,6 +16,7 @@ import numpy as np
 
 import materials
 from bsdl import nodes as n
+from bsdl.errors import Loc
 from bsdl.pose import PosedCamera, PosedScene
 
 from . import RenderError
@@ -80,15 +81,6 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
             "near_clip": 1e-3, "far_clip": 1e7}
 
 
-def scene_bounds(posed: PosedScene) -> tuple[np.ndarray, np.ndarray] | None:
-    """World AABB of all shapes (for the light calibration)."""
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for s in posed.shapes:
-        a, b = s.bbox
-        lo, hi = np.minimum(lo, a), np.maximum(hi, b)
-    return (lo, hi) if np.all(np.isfinite(lo)) else None
-
-
 def point_light_intensity(luminance: float, color: tuple, position: np.ndarray,
                           bounds: tuple[np.ndarray, np.ndarray] | None) -> list[float]:
     """The original had no distance falloff; Mitsuba's point lights fall off with 1/r^2. A
@@ -102,34 +94,74 @@ def point_light_intensity(luminance: float, color: tuple, position: np.ndarray,
     return [scale * c for c in color]
 
 
-def _quaternion(r: np.ndarray) -> list[float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix."""
-    t = np.trace(r)
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        return [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
-    i = int(np.argmax(np.diag(r)))
-    j, k = (i + 1) % 3, (i + 2) % 3
-    s = math.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k]) * 2
-    q = [0.0, 0.0, 0.0, 0.0]
-    q[i] = 0.25 * s
-    q[j] = (r[j, i] + r[i, j]) / s
-    q[k] = (r[k, i] + r[i, k]) / s
-    q[3] = (r[k, j] - r[j, k]) / s
+def _quaternions(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of a stack of rotation matrices (N, 3, 3)."""
+    q = np.empty((len(r), 4))
+    t = np.trace(r, axis1=1, axis2=2)
+    for i in range(len(r)):  # branchy, but only for the spheres' own rotations
+        m = r[i]
+        if t[i] > 0:
+            s = np.sqrt(t[i] + 1.0) * 2
+            q[i] = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+        else:
+            a = int(np.argmax(np.diag(m)))
+            b, c = (a + 1) % 3, (a + 2) % 3
+            s = np.sqrt(1.0 + m[a, a] - m[b, b] - m[c, c]) * 2
+            q[i, a] = 0.25 * s
+            q[i, b] = (m[b, a] + m[a, b]) / s
+            q[i, c] = (m[c, a] + m[a, c]) / s
+            q[i, 3] = (m[c, b] - m[b, c]) / s
     return q
 
 
-def _ellipsoid(shape_node: n.Sphere, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[float]] | None:
-    """A sphere under any affine map is an ellipsoid: centre, semi-axes and rotation from the SVD
-    of the linear part (so grown, sheared and non-uniformly scaled spheres stay analytic)."""
-    linear = world[:3, :3] * shape_node.radius
-    u, sigma, vt = np.linalg.svd(linear)
-    if sigma.min() < 1e-12:
-        return None
-    if np.linalg.det(u) < 0:
-        u[:, 2] *= -1
-    center = (world @ np.array([*shape_node.center, 1.0]))[:3]
-    return center, sigma, _quaternion(u)
+def _ellipsoids(centers: np.ndarray, radii: np.ndarray, worlds: np.ndarray):  # noqa: ANN202
+    """Spheres under any affine map are ellipsoids: centres, semi-axes and rotations from one
+    batched SVD of the linear parts (grown, sheared and non-uniformly scaled spheres stay
+    analytic). Degenerate ones (a zero axis) are dropped."""
+    linear = worlds[:, :3, :3] * radii[:, None, None]
+    u, sigma, _ = np.linalg.svd(linear)
+    u[np.linalg.det(u) < 0, :, 2] *= -1  # a proper rotation; the SVD's signs are free
+    keep = sigma.min(axis=1) > 1e-12
+    world_centers = np.einsum("nij,nj->ni", worlds[:, :3, :3], centers) + worlds[:, :3, 3]
+    return world_centers[keep], sigma[keep], _quaternions(u[keep])
+
+
+# Primitives folded into a unit shape and a local matrix, so that thousands of boxes or tubes of
+# different sizes share one tessellation and merge in one batched product.
+_UNIT_BOX = n.Box("box", Loc("<unit box>", 0, 0), corner1=(0.0, 0.0, 0.0), corner2=(1.0, 1.0, 1.0))
+
+
+def _canonical(node: n.Object, quality: float, units: dict):  # noqa: ANN202 - (MeshData | None, local 4x4)
+    if isinstance(node, n.Box):
+        (a0, a1, a2), (b0, b1, b2) = node.corner1, node.corner2
+        lo = (min(a0, b0), min(a1, b1), min(a2, b2))
+        m = np.array([[max(a0, b0) - lo[0], 0, 0, lo[0]], [0, max(a1, b1) - lo[1], 0, lo[1]],
+                      [0, 0, max(a2, b2) - lo[2], lo[2]], [0, 0, 0, 1.0]])
+        key = ("box", quality)
+        if key not in units:
+            units[key] = tessellate(_UNIT_BOX, quality)
+        return units[key], m
+    if isinstance(node, n.Cylinder):
+        (sx, sy, sz), (ex, ey, ez) = node.start, node.end
+        ax, ay, az = ex - sx, ey - sy, ez - sz
+        length = math.sqrt(ax * ax + ay * ay + az * az)
+        if length > 1e-12:
+            zx, zy, zz = ax / length, ay / length, az / length
+            hx, hy, hz = (1.0, 0.0, 0.0) if abs(zx) < 0.9 else (0.0, 1.0, 0.0)
+            xx, xy, xz = hy * zz - hz * zy, hz * zx - hx * zz, hx * zy - hy * zx  # helper x z
+            norm = math.sqrt(xx * xx + xy * xy + xz * xz)
+            xx, xy, xz = xx / norm, xy / norm, xz / norm
+            yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx  # z x x
+            r = node.radius
+            m = np.array([[xx * r, yx * r, ax, sx], [xy * r, yy * r, ay, sy], [xz * r, yz * r, az, sz],
+                          [0, 0, 0, 1.0]])
+            key = ("cylinder", node.closed, node.precision, quality)
+            if key not in units:
+                units[key] = tessellate(n.Cylinder("cylinder", node.loc, radius=1.0, start=(0.0, 0.0, 0.0),
+                                                   end=(0.0, 0.0, 1.0), closed=node.closed,
+                                                   precision=node.precision), quality)
+            return units[key], m
+    return tessellate(node, quality), None
 
 
 def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
@@ -145,55 +177,80 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
         "integrator": {"type": "path", "max_depth": settings.max_depth},
         "sensor": _sensor(posed.camera, width, height, settings, warnings),
     }
-    bounds = scene_bounds(posed)
-    ambient = []
-    for i, light in enumerate(posed.lights):
-        if light.type == "point":
-            desc[f"light_{i}"] = {"type": "point", "position": light.position.tolist(),
-                                  "intensity": {"type": "rgb", "value": point_light_intensity(
-                                      light.luminance, light.color, light.position, bounds)}}
-        elif light.type == "ambient":
-            ambient.append((light.luminance, light.color))
+    ambient = [(light.luminance, light.color) for light in posed.lights if light.type == "ambient"]
     # BOOGA's ambient term Ka*A is per material (unlit, unoccluded): the materials turn it into
     # emission given A; without ambient lights all ambient colours count zero, as in the original.
     ambient_rgb = materials.ambient_radiance(ambient) if ambient else None
     background = posed.camera.background
     groups: dict[Any, dict[str, Any]] = {}
+    keys: dict[Any, Any] = {}
+    units: dict[tuple, Any] = {}
     for shape in posed.shapes:
-        key = materials.material_key(shape.material)
+        pm = shape.material
+        # Equal material records give equal keys; only position-dependent textures (checker,
+        # polygonmapper) depend on the owner's matrix, so other keys are computed once per record.
+        cache_key = (tuple(map(id, pm.materials)) if pm is not None and not _position_dependent(pm.materials)
+                     else None)
+        key = keys.get(cache_key) if cache_key is not None else None
+        if key is None:
+            key = materials.material_key(pm)
+            if cache_key is not None:
+                keys[cache_key] = key
         group = groups.get(key)
         if group is None:
-            group = groups[key] = {"material": shape.material, "meshes": [], "spheres": []}
+            group = groups[key] = {"material": pm, "meshes": [], "spheres": []}
         if isinstance(shape.node, n.Sphere):
-            e = _ellipsoid(shape.node, shape.to_world)
-            if e is not None:
-                group["spheres"].append(e)
+            group["spheres"].append((shape.node.center, shape.node.radius, shape.to_world))
             continue
-        mesh = tessellate(shape.node, settings.quality)
+        mesh, local = _canonical(shape.node, settings.quality, units)
         if mesh is not None:
-            group["meshes"].append((mesh, shape.to_world))
+            group["meshes"].append((mesh, shape.to_world if local is None else shape.to_world @ local))
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for gi, group in enumerate(groups.values()):
         bsdf, emitter = materials.split_emitter(materials.bsdf_for(group["material"], background, ambient_rgb,
                                                                          python_plugins=settings.python_plugins))
         extra = {"emitter": emitter} if emitter else {}
         if group["meshes"]:
             mesh: MeshData = merge(group["meshes"])
+            if len(mesh.positions):
+                lo, hi = np.minimum(lo, mesh.positions.min(axis=0)), np.maximum(hi, mesh.positions.max(axis=0))
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
                                   "normals": mesh.normals, "bsdf": bsdf, **extra}
-        spheres = group["spheres"]
-        # Mitsuba's dict parser first tries a (3, 3) tensor as a colour and prints nanobind
-        # warnings; a group of exactly three spheres is therefore split 2 + 1.
-        for part, chunk in enumerate([spheres[:2], spheres[2:]] if len(spheres) == 3 else [spheres]):
-            if chunk:
-                desc[f"spheres_{gi}_{part}"] = {
-                    "type": "ellipsoids", "extent": 1.0, "centers": np.array([s[0] for s in chunk]),
-                    "scales": np.array([s[1] for s in chunk]), "quaternions": np.array([s[2] for s in chunk]),
-                    "bsdf": bsdf, **extra}
+        if group["spheres"]:
+            centers, scales, quats = _ellipsoids(np.array([s[0] for s in group["spheres"]], dtype=float),
+                                                 np.array([s[1] for s in group["spheres"]], dtype=float),
+                                                 np.array([s[2] for s in group["spheres"]]))
+            if len(centers):
+                reach = scales.max(axis=1)[:, None]
+                lo, hi = np.minimum(lo, (centers - reach).min(axis=0)), np.maximum(hi, (centers + reach).max(axis=0))
+            # Mitsuba's dict parser first tries a (3, 3) tensor as a colour and prints nanobind
+            # warnings; a group of exactly three spheres is therefore split 2 + 1.
+            parts = [slice(0, 2), slice(2, 3)] if len(centers) == 3 else [slice(0, len(centers))]
+            for part, sl in enumerate(parts):
+                if len(centers[sl]):
+                    desc[f"spheres_{gi}_{part}"] = {"type": "ellipsoids", "extent": 1.0, "centers": centers[sl],
+                                                    "scales": scales[sl], "quaternions": quats[sl], "bsdf": bsdf,
+                                                    **extra}
         reason = materials.fallback_reason(group["material"])
         if reason:
             warnings.append(reason)
+    bounds = (lo, hi) if np.all(np.isfinite(lo)) else None
+    for i, light in enumerate(posed.lights):
+        if light.type == "point":
+            desc[f"light_{i}"] = {"type": "point", "position": light.position.tolist(),
+                                  "intensity": {"type": "rgb", "value": point_light_intensity(
+                                      light.luminance, light.color, light.position, bounds)}}
     desc["__warnings__"] = warnings
     return desc
+
+
+def _position_dependent(items: tuple) -> bool:
+    for m in items:
+        if isinstance(m, (n.Checker, n.PolygonMapper)):
+            return True
+        if isinstance(m, n.TextureList) and _position_dependent(m.items):
+            return True
+    return False
 
 
 def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module in, a mitsuba Scene out
