@@ -7,13 +7,12 @@ each worker uses; the OpenEXR package has no such problem and keeps custom heade
 from __future__ import annotations
 
 import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import RenderError
+from .atomic import atomic_path
 
 
 def _header_value(value: Any) -> Any:
@@ -29,30 +28,13 @@ def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str
     always complete, and an interrupted write leaves only a temporary file that is removed."""
     import OpenEXR
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     data = np.ascontiguousarray(rgba, dtype=np.float16 if half else np.float32)
     if data.ndim != 3 or data.shape[2] != 4:
         raise RenderError(f"expected an (H, W, 4) image, got shape {data.shape}")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     header.update({k: _header_value(v) for k, v in metadata.items()})
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".exr.tmp")
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a frame is an ordinary output file
-    try:
-        with OpenEXR.File(header, {"RGBA": data}) as f:
-            f.write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_path(path, ".exr.tmp") as tmp, OpenEXR.File(header, {"RGBA": data}) as f:
+        f.write(str(tmp))
 
 
 def read_exr(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, Any]]:

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from .atomic import atomic_path
 
 MANIFEST_NAME = "manifest.json"
 FORMAT_VERSION = 1
@@ -77,16 +77,5 @@ class Manifest:
         self.folder.mkdir(parents=True, exist_ok=True)
         data = {"format": FORMAT_VERSION, "scene": self.scene,
                 "frames": {k: asdict(v) for k, v in sorted(self.frames.items(), key=lambda kv: kv[1].frame)}}
-        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".manifest.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                json.dump(data, fh, indent=1)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        with atomic_path(self.path) as tmp:
+            tmp.write_text(json.dumps(data, indent=1))

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
-from pathlib import Path
 
 import numpy as np
+
+from .atomic import atomic_path
 
 
 def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
@@ -29,9 +29,5 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
 
     png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png.tmp")
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(png)
-    os.replace(tmp, path)
+    with atomic_path(path, ".png.tmp") as tmp:
+        tmp.write_bytes(png)
