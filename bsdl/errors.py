@@ -137,6 +137,12 @@ class BSDLIncludeError(BSDLPreprocessError):
     kind = "include error"
 
 
+class BSDLFileNotFound(BSDLIncludeError):
+    """The scene file itself does not exist."""
+
+    kind = "error"
+
+
 class BSDLNameError(BSDLError):
     """An unknown specifier, constant, function or namespace."""
 

@@ -22,7 +22,6 @@ from .actions import ActionTiming, compute_ticks, tumble_parameter, tumble_timin
 from .cycle import cycle_index, morph_mix, morph_weight
 from .errors import BSDLLimitError
 from .functions import EPSILON, ModellingFunction
-from .info import first_camera as _first_camera_node  # noqa: F401 - re-exported for callers
 from .nurbs import InterpolationCurve, NurbsCurve, NurbsError
 from .transforms import compose_actions, grow, move, shear, tumble, turn
 

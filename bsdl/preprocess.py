@@ -18,7 +18,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc
+from .errors import BSDLFileNotFound, BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc
 
 # Macro bombs (#define x2 x1 x1 ...) expand exponentially; refuse output beyond this size.
 MAX_OUTPUT_BYTES = 512 * 1024 * 1024
@@ -59,7 +59,7 @@ def find_cpp() -> str | None:
 def preprocess(scene_file: str, diagnostics: Diagnostics, engine: str = "auto") -> PreprocessedSource:
     """Run the scene file through the C preprocessor; `engine` is auto, cpp or pcpp."""
     if not os.path.isfile(scene_file):
-        raise BSDLIncludeError(f"scene file not found: {scene_file}", Loc(scene_file, 0, 0))
+        raise BSDLFileNotFound(f"scene file not found: {scene_file}", Loc(scene_file, 0, 0))
     cpp = find_cpp() if engine in ("auto", "cpp") else None
     if engine == "cpp" and cpp is None:
         raise BSDLPreprocessError("GNU cpp was requested but is not installed (apt-get install cpp)")
