@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import OpenEXR
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = [ROOT / "scenes" / "swing.bsdl3", ROOT.parent / "shared" / "corpus" / "animation" / "action.bsdl3",
@@ -47,14 +48,21 @@ def run(variant: str, frames: int, size: int, spp: int) -> None:
                 render_frame(scene, f, settings, Path(tmp), mi, variant=choice.variant, cache=cache)
                 ours.append(time.perf_counter() - t)
             descs = [translate(pose(scene, f, cache=cache), settings) for f in values]
+            writes = []
             for f, desc in zip(values, descs):
                 t = time.perf_counter()
-                img = mi.render(load(desc, mi), seed=frame_seed(path.stem, f), spp=spp)
-                np.array(img)
+                img = np.array(mi.render(load(desc, mi), seed=frame_seed(path.stem, f), spp=spp), dtype=np.float32)
                 plain.append(time.perf_counter() - t)
-        o, p = statistics.median(ours), statistics.median(plain)
-        print(f"{choice.variant:<12} {path.name:<16} ours {o:7.3f} s  plain mitsuba {p:7.3f} s  "
-              f"overhead {100 * (o - p) / p:+6.1f} %")
+                # A plain script also writes its image: the same OpenEXR call, ZIP, float RGBA.
+                t = time.perf_counter()
+                with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                                  {"RGBA": img}) as fh:
+                    fh.write(str(Path(tmp) / "plain.exr"))
+                writes.append(time.perf_counter() - t)
+        o, p, w = statistics.median(ours), statistics.median(plain), statistics.median(writes)
+        print(f"{choice.variant:<12} {path.name:<16} ours {o:7.3f} s  plain render {p:7.3f} s  "
+              f"+ EXR write {p + w:7.3f} s  overhead vs render+write {100 * (o - p - w) / (p + w):+6.1f} %  "
+              f"vs render alone {100 * (o - p) / p:+6.1f} %")
 
 
 def main() -> None:

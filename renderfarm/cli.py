@@ -397,5 +397,55 @@ def doctor() -> None:
     click.echo(f"C preprocessor: {cpp or 'GNU cpp not found; using pcpp (slower); fix: apt-get install cpp'}")
 
 
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--golden", "golden_dir", required=True, type=click.Path(file_okay=False),
+              help="Golden folder (golden.json, per-frame pose JSON and EXR).")
+@click.option("--frames", "frames_spec", default=None, help="Frames to check (default: all the golden's frames; "
+              "with --update and no golden: 0).")
+@click.option("--update", is_flag=True, help="Rewrite the golden from this scene (explicitly; never automatic).")
+@click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
+              help="Folder for the HTML failure report (default render/check/<golden folder name>).")
+@click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
+              show_default=True, help="Mitsuba variant; pixels are compared only against a golden of the same one.")
+@click.option("--spp", type=click.IntRange(1), default=None, help="With --update: samples per pixel (default 1024).")
+@click.option("--resolution", default=None, help="With --update: WxH (default 64x64).")
+@click.option("--seed", type=int, default=None, help="With --update: base seed (default 0).")
+@click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing.")
+@click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped.")
+def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, report_dir: str | None, variant: str,
+          spp: int | None, resolution: str | None, seed: int | None, snapshots_only: bool,
+          require_pixels: bool) -> None:
+    """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
+    from dataclasses import replace
+
+    from . import RenderError
+    from .frames import parse_frames
+    from .golden import GoldenSettings, run_check
+
+    try:
+        frames = parse_frames(frames_spec) if frames_spec else None
+        settings = None
+        if spp is not None or resolution is not None or seed is not None:
+            if not update:
+                raise RenderError("--spp, --resolution and --seed only apply with --update "
+                                  "(a check renders with the golden's settings)")
+            settings = GoldenSettings()
+            settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
+                               base_seed=settings.base_seed if seed is None else seed)
+    except RenderError as err:
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+    report = report_dir or str(Path("render") / "check" / Path(golden_dir).name)
+    result = run_check(scene, golden_dir, frames=frames, update=update, variant=variant, report_dir=report,
+                       settings=settings, pixels=not snapshots_only)
+    click.echo(result.text(), err=result.exit_code == 2)
+    code = result.exit_code
+    if code == 0 and require_pixels and any(fc.pixels_skipped for fc in result.frames):
+        click.echo("error: the pixel layer was skipped and --require-pixels was given", err=True)
+        code = 1
+    sys.exit(code)
+
+
 if __name__ == "__main__":
     main()

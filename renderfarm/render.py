@@ -15,7 +15,7 @@ from bsdl.pose import PosedScene, pose
 
 from . import RenderError, __version__
 from .exr import write_exr
-from .translate import RenderSettings, load, translate
+from .translate import RenderSettings, load, resample_rows, translate
 
 
 def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
@@ -55,8 +55,11 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                  shutter: float = 0.5, pose_at=None) -> np.ndarray:  # noqa: ANN001
     """Path-trace a posed frame into a composited (H, W, 4) float32 image. With motion blur, K
     time samples across the shutter are averaged at the same total sample count."""
+    resample = None
     if motion_blur <= 1:
-        scene = load(translate(posed, settings), mi)
+        desc = translate(posed, settings)
+        resample = desc["sensor"].get("__resample__")
+        scene = load(desc, mi)
         image = np.array(mi.render(scene, seed=settings.seed, spp=settings.spp), dtype=np.float32)
     else:
         spp_each = max(1, settings.spp // motion_blur)
@@ -65,10 +68,14 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
             t = posed.frame + shutter * ((k + 0.5) / motion_blur - 0.5)
             sub = pose_at(t)
             sub_settings = replace(settings, spp=spp_each, seed=settings.seed + k)
-            scene = load(translate(sub, sub_settings), mi)
+            desc = translate(sub, sub_settings)
+            resample = desc["sensor"].get("__resample__")
+            scene = load(desc, mi)
             img = np.array(mi.render(scene, seed=sub_settings.seed, spp=spp_each), dtype=np.float64)
             acc = img if acc is None else acc + img
         image = (acc / motion_blur).astype(np.float32)
+    if resample is not None:
+        image = resample_rows(image, resample[1])
     return composite(image, posed.camera.background)
 
 

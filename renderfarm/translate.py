@@ -73,10 +73,13 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
         m = m @ np.diag([half_w, half_h * width / height, 1.0, 1.0])
         return {"type": "orthographic", "to_world": m, "film": film, "sampler": sampler}
     if abs(v - derived_v) > 1e-6:
-        # Mitsuba's perspective camera refuses a scaled camera-to-world transform, so a
-        # distorting pair of angles cannot be expressed; say so rather than render it silently.
-        warnings.append(f"fov ({h:g}, {v:g}) distorts the image; Mitsuba cannot render non-square pixels, "
-                        f"so the vertical fov is {derived_v:.4g} (derived from {h:g} and {width}x{height})")
+        # Two angles that distort: Mitsuba's perspective camera has square pixels only (it refuses
+        # a scaled camera transform), so the film gets the height at which square pixels span v,
+        # and the image is resampled to the requested height afterwards (`__resample__`).
+        square_height = max(1, round(width * math.tan(math.radians(v) / 2) / math.tan(math.radians(h) / 2)))
+        film["height"] = square_height
+        return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
+                "near_clip": 1e-3, "far_clip": 1e7, "__resample__": (width, height)}
     return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
             "near_clip": 1e-3, "far_clip": 1e7}
 
@@ -244,6 +247,19 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
     return desc
 
 
+def resample_rows(image: np.ndarray, height: int) -> np.ndarray:
+    """Linear resampling of an (H, W, C) image to `height` rows (pixel centres aligned): how a
+    distorting two-angle fov reaches its requested vertical angle from a square-pixel render."""
+    src = image.shape[0]
+    if src == height:
+        return image
+    y = (np.arange(height) + 0.5) * src / height - 0.5
+    y0 = np.clip(np.floor(y).astype(int), 0, src - 1)
+    y1 = np.clip(y0 + 1, 0, src - 1)
+    t = np.clip(y - y0, 0.0, 1.0)[:, None, None]
+    return ((1 - t) * image[y0] + t * image[y1]).astype(image.dtype)
+
+
 def _position_dependent(items: tuple) -> bool:
     for m in items:
         if isinstance(m, (n.Checker, n.PolygonMapper)):
@@ -260,6 +276,8 @@ def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module
     for key, value in desc.items():
         if key.startswith("__"):
             continue
+        if isinstance(value, dict) and "__resample__" in value:
+            value = {k: v for k, v in value.items() if k != "__resample__"}
         if isinstance(value, dict) and value.get("type") == "render_anim_mesh":
             d[key] = _mesh(mi, key, value)
         elif isinstance(value, dict) and value.get("type") == "ellipsoids":

@@ -247,3 +247,26 @@ move { action (0, 1) { direction ([4,0,0]); } sphere (.5, [-2,0,0]) { matte { di
     covered_b = (b[..., 3] > 0.02).sum()
     assert covered_b > 1.3 * covered_a
     assert abs(a[..., 3].sum() - b[..., 3].sum()) < 0.2 * a[..., 3].sum()  # same ball, spread out
+
+
+def test_two_angle_fov_distorts_like_the_original(mi, tmp_path: Path) -> None:
+    """`fov (40, 20)` at a square resolution: the vertical angle is half the horizontal one, so a
+    ball appears stretched vertically, at the pixel BOOGA's camera model predicts."""
+    path = tmp_path / "fov.bsdl3"
+    path.write_text("""using 3D;
+camera { perspective { eye [0,-10,0]; lookat [0,0,0]; fov (40, 20); resolution (40, 40); } }
+pointLight (1, [1,1,1]) { position [0,-10,10]; }
+sphere (.4, [1, 0, .6]) { matte { diffuse [1,1,1]; } }
+""")
+    mi_, variant = mi
+    scene = parse(path)
+    result = render_frame(scene, 0.0, RenderSettings(spp=16), tmp_path, mi_, variant=variant)
+    image, _ = read_exr(result.path)
+    assert image.shape == (40, 40, 4)
+    rows, cols = np.nonzero(image[..., 3] > 0.5)
+    posed = pose(scene, 0.0)
+    assert posed.camera.fov_deg == (40.0, 20.0)
+    expect = _project(posed.camera, 40, 40, np.array([1.0, 0.0, 0.6]))
+    assert abs(cols.mean() + 0.5 - expect[0]) < 1.0 and abs(rows.mean() + 0.5 - expect[1]) < 1.0
+    height, width = rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
+    assert height > 1.5 * width  # tan(20)/tan(10) ~ 2x taller than wide
