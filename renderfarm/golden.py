@@ -156,19 +156,21 @@ class Tolerance:
 
     A pixel *fails* when any channel has |result - golden| > fail + failrelative * |golden|.
     The check passes when at most `failpercent` % of the pixels fail and no channel anywhere has
-    |result - golden| > hardfail + failrelative * |golden|.
+    |result - golden| > hardfail + hardfailrelative * |golden| (idiff's --hardfail is absolute only;
+    Monte Carlo noise grows with the value, so the hard limit does too).
 
     Defaults were measured (see README "Golden checks in CI"): two llvm_ad_rgb renders of the
-    repository's golden scenes at 1024 spp and different seeds differ by at most 0.1 (absolute,
-    values around 0.5) and 0.6 on specular highlights of value 14 (4 %), with at most ~1 % of the
-    pixels over 0.02 + 5 %. A colour change of 0.1 on an object, or an object moving by a pixel,
-    makes far more pixels fail.
+    repository's golden scenes at 1024 spp (box filter) and different seeds differ by at most ~0.11
+    on diffuse pixels of value ~0.5, and by up to 0.6 on the edges of specular highlights of value
+    4-14 (per-pixel standard deviation up to 5 % there), with at most ~1.1 % of the pixels over
+    0.02 + 5 %. Fewer samples need looser tolerances (at 256 spp: 4x the pixels over the limit).
     """
 
     fail: float = 0.02  # absolute difference a pixel may have...
     failrelative: float = 0.05  # ...plus this fraction of the golden value
     failpercent: float = 3.0  # % of pixels allowed to exceed fail + failrelative * |golden|
-    hardfail: float = 0.3  # no pixel may exceed hardfail + failrelative * |golden|
+    hardfail: float = 0.3  # no pixel may exceed hardfail + hardfailrelative * |golden|
+    hardfailrelative: float = 0.25
 
 
 @dataclass(slots=True)
@@ -203,7 +205,7 @@ def compare_images(golden: np.ndarray, result: np.ndarray, tol: Tolerance | None
     diff = np.where(np.isfinite(diff), diff, np.inf)
     rel = tol.failrelative * np.abs(np.nan_to_num(g))
     failing = (diff > tol.fail + rel).any(axis=-1)
-    hard = (diff > tol.hardfail + rel).any(axis=-1)
+    hard = (diff > tol.hardfail + tol.hardfailrelative * np.abs(np.nan_to_num(g))).any(axis=-1)
     total = failing.size
     nfail = int(failing.sum())
     pct = 100.0 * nfail / max(1, total)
@@ -411,7 +413,7 @@ def _active_variant() -> str:
 
 def _fmt_tol(t: Tolerance) -> str:
     return (f"fail {t.fail:g} + failrelative {t.failrelative:g} x |golden|, failpercent {t.failpercent:g} %, "
-            f"hardfail {t.hardfail:g} + failrelative x |golden|")
+            f"hardfail {t.hardfail:g} + {t.hardfailrelative:g} x |golden|")
 
 
 def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings, pixels, mi,  # noqa: ANN001
@@ -483,7 +485,7 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
             rel = tol.failrelative * np.abs(g)
             mask = np.zeros(g.shape, np.uint8)
             mask[(d > tol.fail + rel).any(-1)] = (255, 0, 0)
-            mask[(d > tol.hardfail + rel).any(-1)] = (255, 255, 255)
+            mask[(d > tol.hardfail + tol.hardfailrelative * np.abs(g)).any(-1)] = (255, 255, 255)
             images = {"reference": to_srgb8(g), "result": to_srgb8(r), f"difference x{amplify:g}": to_srgb8(d * amplify),
                       "failing pixels": mask}
             for label, img in images.items():
