@@ -413,15 +413,22 @@ def doctor() -> None:
 @click.option("--seed", type=int, default=None, help="With --update: base seed (default 0).")
 @click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing.")
 @click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped.")
+@click.option("--statistical", is_flag=True,
+              help="Layer 3: a Welch t-test against a high-sample reference, valid across backends "
+                   "(slow; with --update, makes the reference).")
 def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, report_dir: str | None, variant: str,
           spp: int | None, resolution: str | None, seed: int | None, snapshots_only: bool,
-          require_pixels: bool) -> None:
+          require_pixels: bool, statistical: bool) -> None:
     """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
     from dataclasses import replace
 
     from . import RenderError
     from .frames import parse_frames
     from .golden import GoldenSettings, run_check
+
+    if statistical:
+        _check_statistical(scene, golden_dir, frames_spec, update, variant)
+        return
 
     try:
         frames = parse_frames(frames_spec) if frames_spec else None
@@ -445,6 +452,33 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
         click.echo("error: the pixel layer was skipped and --require-pixels was given", err=True)
         code = 1
     sys.exit(code)
+
+
+def _check_statistical(scene: str, golden_dir: str, frames_spec: str | None, update: bool, variant: str) -> None:
+    from . import RenderError, backend, statistical
+    from .frames import parse_frames
+
+    parsed = _parse(scene, False, "auto")
+    try:
+        frames = parse_frames(frames_spec) if frames_spec else None
+        choice = backend.choose(variant)
+        mi = backend.activate(choice)
+        if update:
+            Path(golden_dir).mkdir(parents=True, exist_ok=True)
+            statistical.make_reference(parsed, frames or [0.0], golden_dir, statistical.StatSettings(), mi,
+                                       choice.variant)
+            click.echo(f"statistical reference written to {golden_dir} ({choice.variant})")
+            return
+        results = statistical.check_against_reference(parsed, golden_dir, frames, mi, choice.variant)
+    except RenderError as err:
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+    ok = all(r.passed for _, r in results)
+    click.echo(f"{'PASS' if ok else 'FAIL'}: {scene} against the statistical reference in {golden_dir} "
+               f"(this run: {choice.variant})")
+    for f, r in results:
+        click.echo(f"  frame {f:g}: layer 3 (statistical) {r.summary()}")
+    sys.exit(0 if ok else 1)
 
 
 if __name__ == "__main__":

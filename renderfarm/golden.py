@@ -40,7 +40,7 @@ FORMAT = 1
 PRECISION = 9  # significant digits of every float in a snapshot
 ZERO = 1e-12  # |x| below this is written as 0 in a snapshot
 GOLDEN_JSON = "golden.json"
-LAYER3_NOTE = "a statistical cross-backend comparison (layer 3) is not implemented yet"
+LAYER3_NOTE = "for a comparison across backends use the statistical layer: render-anim check --statistical"
 
 
 # ---------------------------------------------------------------- layer 1: posed-scene snapshots
@@ -270,6 +270,7 @@ class FrameCheck:
     pixels_skipped: str | None = None  # why the pixel layer did not run
     golden_rgba: np.ndarray | None = None
     result_rgba: np.ndarray | None = None
+    flip_mean: float | None = None  # perceptual error, reported in failure pages only
 
     @property
     def passed(self) -> bool:
@@ -465,6 +466,20 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
 
 # ---------------------------------------------------------------- layer 4: reports
 
+def perceptual_error(golden_rgb: np.ndarray, result_rgb: np.ndarray) -> tuple[np.ndarray | None, float | None]:
+    """HDR-FLIP (NVIDIA's perceptual difference, the flip-evaluator package) of two linear images:
+    the magma-coloured error map as uint8 and the mean error; (None, None) without the package.
+    Reported in the failure page, not used to decide pass or fail (yet)."""
+    try:
+        import flip_evaluator
+    except ImportError:
+        return None, None
+    error_map, mean, _ = flip_evaluator.evaluate(np.ascontiguousarray(golden_rgb, dtype=np.float32),
+                                                 np.ascontiguousarray(result_rgb, dtype=np.float32), "HDR",
+                                                 inputsRGB=False)
+    return (np.clip(np.asarray(error_map) * 255 + 0.5, 0, 255)).astype(np.uint8), float(mean)
+
+
 def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = None, amplify: float = 10.0) -> Path:
     """An HTML page in `out_dir` (index.html) with, per frame, reference, result and |difference|
     x `amplify` images, a mask of failing (red) and hard-failing (white) pixels, the numbers and the
@@ -488,6 +503,10 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
             mask[(d > tol.hardfail + tol.hardfailrelative * np.abs(g)).any(-1)] = (255, 255, 255)
             images = {"reference": to_srgb8(g), "result": to_srgb8(r), f"difference x{amplify:g}": to_srgb8(d * amplify),
                       "failing pixels": mask}
+            flip_map, flip_mean = perceptual_error(g, r)
+            if flip_map is not None:
+                images[f"FLIP (mean {flip_mean:.4f})"] = flip_map
+                fc.flip_mean = flip_mean
             for label, img in images.items():
                 name = f"{stem}_{label.split()[0]}.png"
                 # nearest-neighbour upscale so 64x64 frames are visible
@@ -499,6 +518,8 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
         numbers += [f"&nbsp;&nbsp;{html.escape(d)}" for d in fc.snapshot_diffs]
         if fc.image is not None:
             numbers.append(f"layer 2 (pixels): {'ok' if fc.image.passed else 'FAIL'}: {html.escape(fc.image.summary())}")
+            if fc.flip_mean is not None:
+                numbers.append(f"perceptual error (HDR-FLIP, reported, not gating): mean {fc.flip_mean:.4f}")
         elif fc.pixels_skipped:
             numbers.append(f"layer 2 (pixels): skipped: {html.escape(fc.pixels_skipped)}")
         state = "ok" if fc.passed else "FAIL"

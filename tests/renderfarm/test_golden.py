@@ -119,7 +119,9 @@ def test_small_move_fails_and_names_shape_and_field(mi, tmp_path: Path) -> None:
     assert not any("cylinder" in d for d in diffs), diffs  # only the box moved
     report = Path(result.report)
     assert report.name == "index.html" and "swing/list/turn/seat/list/box#0" in report.read_text()
-    assert len(list(report.parent.glob("*.png"))) == 4 * len(result.frames)
+    # reference, result, difference, failing pixels and (with flip-evaluator) the FLIP map
+    assert len(list(report.parent.glob("*.png"))) == 5 * len(result.frames)
+    assert all(fc.flip_mean is not None for fc in result.frames)
 
 
 def test_colour_change_fails(mi, tmp_path: Path) -> None:
@@ -223,7 +225,7 @@ def test_other_variant_skips_pixels_and_says_why(mi, tmp_path: Path) -> None:
     result = run_check(SWING, golden, mi=mi)
     assert result.status == "pass"
     for fc in result.frames:
-        assert fc.image is None and "layer 3" in fc.pixels_skipped and "not implemented" in fc.pixels_skipped
+        assert fc.image is None and "--statistical" in fc.pixels_skipped
     assert "SKIPPED" in result.text()
 
 
