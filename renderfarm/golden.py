@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from . import RenderError, __version__
+from . import RenderError, versions
 
 FORMAT = 1
 PRECISION = 9  # significant digits of every float in a snapshot
@@ -249,15 +249,7 @@ def load_golden(golden_dir: Path) -> dict[str, Any]:
 
 
 def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"render-anim": __version__}
-    for package in ("mitsuba", "drjit"):
-        try:
-            out[package] = version(package)
-        except PackageNotFoundError:
-            out[package] = "missing"
-    return out
+    return versions()
 
 
 # ---------------------------------------------------------------- the check
