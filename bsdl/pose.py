@@ -100,18 +100,21 @@ class PosedScene:
     warnings: tuple[str, ...] = ()
     compat: str | None = None
     _hash: list = field(default_factory=list, repr=False, compare=False)
+    _static_digest: str | None = field(default=None, repr=False, compare=False)
+    _built: list = field(default_factory=list, repr=False, compare=False)  # PosedShapes made on demand
 
     @property
     def shapes(self) -> tuple[PosedShape, ...]:
-        if len(self._shapes) == 2:
+        if len(self._shapes) == 1:
+            return self._shapes[0]
+        if not self._built:
             records, worlds = self._shapes
-            built = tuple(
+            self._built.append(tuple(
                 PosedShape(node.keyword, path, node, worlds[item],
                            None if material is None else PosedMaterial(material[0], worlds[material[1]]))
                 for node, path, item, material in records
-            )
-            self._shapes[:] = [built]
-        return self._shapes[0]
+            ))
+        return self._built[0]
 
     @property
     def shape_worlds(self) -> np.ndarray:
@@ -124,6 +127,18 @@ class PosedScene:
     @property
     def hash(self) -> str:
         """A stable hash of everything the renderer sees (not the frame value itself)."""
+        if not self._hash and self._static_digest is not None and len(self._shapes) == 2:
+            # Posed through a PosePlan: what is fixed per scene (types, paths, parameters,
+            # materials) was digested once; per frame only the matrices and the camera and lights
+            # are hashed (1.5 s -> a few ms for 10,000 shapes).
+            _, worlds = self._shapes
+            digest = hashlib.sha256(self._static_digest.encode())
+            digest.update(_quantized(worlds).tobytes())
+            extra = to_json(replace(self, _shapes=[()], _hash=[], _built=[]))
+            extra.pop("frame")
+            digest.update(json.dumps(_rounded(extra), sort_keys=True, separators=(",", ":"),
+                                     default=_json_default).encode())
+            self._hash.append(digest.hexdigest()[:20])
         if not self._hash:
             data = to_json(self)
             data.pop("frame")
@@ -614,7 +629,21 @@ def _pose_with_plan(plan, frame: float) -> PosedScene:  # noqa: ANN001 - a PoseP
             camera = _posed_camera(r[1], worlds[r[2]])
         elif r[0] == "light":
             lights.append(_posed_light(r[1], worlds[r[2]]))
-    return PosedScene(float(frame), camera, tuple(lights), [plan.shape_records, worlds], plan.warnings, None)
+    return PosedScene(float(frame), camera, tuple(lights), [plan.shape_records, worlds], plan.warnings, None,
+                      _static_digest=_static_digest(plan))
+
+
+def _static_digest(plan) -> str:  # noqa: ANN001 - a PosePlan
+    """What a plan's frames share: every shape's type, path, parameters and material records, with
+    the world matrices referred to by item index (they are hashed per frame)."""
+    digest = getattr(plan, "static_digest", None)
+    if digest is None:
+        records = [[node.keyword, path, item, shape_params(node),
+                    None if material is None else [[_plain(m) for m in material[0]], material[1]]]
+                   for node, path, item, material in plan.shape_records]
+        text = json.dumps(_rounded(records), sort_keys=True, separators=(",", ":"), default=_json_default)
+        digest = plan.static_digest = hashlib.sha256(text.encode()).hexdigest()
+    return digest
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -655,6 +684,13 @@ def _posed_light(node: n.Light, world: np.ndarray) -> PosedLight:
 
 
 # ------------------------------------------------------------------------------ JSON
+
+
+def _quantized(m: np.ndarray) -> np.ndarray:
+    """Matrices rounded to 30 mantissa bits (about 9 significant digits), as in `_rounded`."""
+    mantissa, exponent = np.frexp(np.asarray(m, dtype=np.float64))
+    q = np.ldexp(np.round(np.ldexp(mantissa, 30)), exponent - 30)
+    return np.where(q == 0, 0.0, q)  # -0.0 and 0.0 hash alike
 
 
 def _rounded(x: Any) -> Any:

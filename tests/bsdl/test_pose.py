@@ -816,3 +816,14 @@ def test_cli_pose_text_output(cli_scene: Path) -> None:
     assert result.exit_code == 0, result.output
     assert result.stdout.startswith("frame 1  hash ")
     assert "sphere" in result.stdout
+
+
+def test_hash_does_not_depend_on_what_was_read_first() -> None:
+    """The plan's fast hash must equal itself whether or not the shapes were materialised first
+    (the CLI reads the JSON before the hash, the farm only the hash)."""
+    scene = bsdl.parse(Path(__file__).resolve().parents[2] / "scenes" / "swing.bsdl3")
+    for f in (0.0, 3.5):
+        a = pose(scene, f)
+        b = pose(scene, f)
+        _ = b.shapes, to_json(b)
+        assert a.hash == b.hash
