@@ -12,7 +12,7 @@ import click
 import bsdl
 from bsdl.info import summarize
 
-from . import __version__
+from . import __version__, versions
 
 
 def _fail(err: bsdl.BSDLError) -> None:
@@ -221,11 +221,17 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
 @click.option("--quiet", is_flag=True, help="No progress display.")
 @click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output.")
+@click.option("--scheduler", "scheduler", metavar="ADDRESS", default=None,
+              help="Render on an existing Dask cluster, e.g. tcp://host:8786 (instead of local workers).")
+@click.option("--cluster", "cluster", metavar="local:N", default=None,
+              help="Render on a Dask LocalCluster of N single-threaded worker processes on this machine.")
+@click.option("--shared-output", is_flag=True,
+              help="With --scheduler/--cluster: workers write into --out themselves (a shared filesystem).")
 @_scene_options
 def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, resolution: str | None, variant: str,
            max_depth: int, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
            threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
-           strict: bool, preprocessor: str) -> None:
+           scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
     from pathlib import Path
 
@@ -255,12 +261,23 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
         manifest = Manifest(out, str(Path(scene).resolve()))
         farm.cleanup_partial_files(out)
         fp_settings = {**settings.fingerprint(), "variant": choice.variant, "motion_blur": motion_blur,
-                       "shutter": shutter if motion_blur > 1 else None, "versions": _versions(),
+                       "shutter": shutter if motion_blur > 1 else None, "versions": versions(),
                        "python_plugins": choice.variant != "scalar_rgb"}
         fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
         count = workers or farm.default_workers()
         setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads)
-        executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after)
+        if scheduler or cluster:
+            from .dask_executor import DaskExecutor
+
+            executor = DaskExecutor(setup, address=scheduler, local_workers=_cluster_size(scheduler, cluster),
+                                    shared_output=shared_output)
+            if not (quiet or log_json):
+                click.echo(f"dask: {scheduler or cluster}, dashboard {executor.dashboard_link or 'not available'}",
+                           err=True)
+        else:
+            if shared_output:
+                raise RenderError("--shared-output applies only with --scheduler or --cluster")
+            executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after)
 
         def task(f: float) -> FrameTask:
             return FrameTask(f, str(out.resolve()), settings, motion_blur, shutter, seed)
@@ -300,16 +317,17 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
         _fail(err)
 
 
-def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
+def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
+    from . import RenderError
 
-    out = {"render-anim": __version__}
-    for package in ("mitsuba", "drjit"):
-        try:
-            out[package] = version(package)
-        except PackageNotFoundError:
-            out[package] = "missing"
-    return out
+    if cluster is None:
+        return None
+    if scheduler:
+        raise RenderError("give one of --scheduler ADDRESS and --cluster local:N, not both")
+    kind, _, n = cluster.partition(":")
+    if kind != "local" or not n.isdigit() or int(n) < 1:
+        raise RenderError(f"--cluster {cluster!r}: expected local:N with N >= 1, e.g. local:4")
+    return int(n)
 
 
 def _assemble(out, manifest, quiet: bool, settings=None, path=None):  # noqa: ANN001, ANN202

@@ -1,0 +1,320 @@
+"""The render farm on a Dask distributed cluster: the same small interface as `farm.LocalExecutor`
+(`submit` -> Future, `in_progress`, `shutdown`), so `farm.run` (manifest, resume, retries,
+progress) is unchanged.
+
+Each frame is one Dask task. The parsed scene travels to every worker once in a worker plugin
+(also to workers that join or restart later) and is unpickled once per worker process, keyed by
+its hash; the backend is chosen and activated once
+per worker process with one render thread. A task renders its frame into a temporary folder on
+the worker and returns (record, EXR bytes); the client writes the bytes atomically into the
+output folder before it resolves the frame's Future, so no shared filesystem is needed. With
+`shared_output` the worker writes into the output folder itself and returns only the record.
+
+A worker that dies mid-frame: the scheduler reschedules the task on another worker; a frame that
+keeps killing workers ends as `distributed.KilledWorker` after the scheduler's
+`allowed-failures`, reported here as `farm.FrameFailed`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import shutil
+import tempfile
+import threading
+import time
+from concurrent.futures import CancelledError, Future
+from pathlib import Path
+from typing import Any
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from . import RenderError, __version__
+from .atomic import atomic_path
+from .farm import FrameFailed
+from .worker import FrameTask, WorkerSetup, rss_bytes
+
+# Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
+_SCENES: dict[str, tuple[Any, dict]] = {}
+_BACKEND: dict[str, Any] = {}
+_LOCK = threading.Lock()
+
+
+def _package_version(name: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return "missing"
+
+
+def environment_report(variant: str) -> dict[str, Any]:
+    """Run on every worker (client.run): versions and whether `variant` works there."""
+    from . import backend
+
+    report: dict[str, Any] = {"render-anim": __version__, "mitsuba": _package_version("mitsuba"),
+                              "drjit": _package_version("drjit"), "pid": os.getpid()}
+    try:
+        choice = backend.choose(variant)
+        report["variant"] = choice.variant
+        report["variant_error"] = None if choice.variant == variant else f"{variant} does not work: {choice.reason}"
+    except RenderError as exc:
+        report["variant"], report["variant_error"] = None, str(exc)
+    return report
+
+
+def _mitsuba(setup: WorkerSetup):  # noqa: ANN202 - the mitsuba module
+    with _LOCK:
+        if "mi" not in _BACKEND:
+            from . import backend
+
+            choice = backend.choose(setup.variant)  # this worker's own libLLVM, not the client's path
+            if choice.variant != setup.variant:
+                raise RenderError(f"{setup.variant} does not work on this worker ({choice.reason})")
+            _BACKEND["mi"] = backend.activate(choice, setup.threads)
+        return _BACKEND["mi"]
+
+
+def _install_scene(blob: bytes, key: str) -> None:
+    with _LOCK:
+        if key not in _SCENES:
+            _SCENES[key] = (pickle.loads(blob), {})
+
+
+def _scene(key: str) -> tuple[Any, dict]:
+    with _LOCK:
+        if key not in _SCENES:
+            raise RenderError(f"the scene {key[:12]} was never sent to this worker (its plugin did not run)")
+        return _SCENES[key]
+
+
+class SceneOnWorker(WorkerPlugin):
+    """A worker plugin that carries the pickled scene to every worker once (also to workers that
+    join or restart later) and unpickles it there once per worker process."""
+
+    def __init__(self, blob: bytes, key: str) -> None:
+        self.blob, self.key = blob, key
+        self.name = f"render-anim-scene-{key[:16]}"
+
+    def setup(self, worker: Any) -> None:
+        _install_scene(self.blob, self.key)
+
+    def teardown(self, worker: Any) -> None:
+        with _LOCK:
+            _SCENES.pop(self.key, None)
+
+
+def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bool) -> tuple[dict, bytes | None]:
+    """One frame on a Dask worker: (the record, the EXR bytes or None with shared output)."""
+    from .render import render_frame
+
+    crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")  # the same test hook as worker.serve
+    if crash_frame is not None and float(crash_frame) == task.frame:
+        os.kill(os.getpid(), 9)
+    mi = _mitsuba(setup)
+    scene, cache = _scene(key)
+    tmp = None if shared_output else tempfile.mkdtemp(prefix="render-anim-")
+    try:
+        out_dir = Path(task.out_dir) if shared_output else Path(tmp)
+        result = render_frame(scene, task.frame, task.settings, out_dir, mi, variant=setup.variant, cache=cache,
+                              motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
+        data = None if shared_output else result.path.read_bytes()
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    record = {"frame": task.frame, "file": result.path.name, "seed": result.seed, "seconds": result.seconds,
+              "scene_hash": result.scene_hash, "pid": os.getpid(), "rss": rss_bytes()}
+    return record, data
+
+
+class _FrameFuture(Future):
+    """A concurrent.futures Future whose cancel() also cancels the Dask task."""
+
+    def __init__(self, dask_future: Any = None) -> None:
+        super().__init__()
+        self.dask_future = dask_future
+
+    def cancel(self) -> bool:
+        if self.dask_future is not None and not self.done():
+            try:
+                self.dask_future.cancel()
+            except Exception:  # noqa: BLE001 - a closed client: nothing left to cancel
+                pass
+        return super().cancel()
+
+
+class DaskExecutor:
+    """Frames as tasks on a Dask cluster: an existing scheduler at `address`, or a
+    LocalCluster of `local_workers` single-threaded processes on loopback."""
+
+    def __init__(self, setup: WorkerSetup, address: str | None = None, local_workers: int | None = None,
+                 shared_output: bool = False, *, scene: Any = None, connect_timeout: float = 30.0) -> None:
+        try:
+            import dask
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - a dependency
+            raise RenderError(f"the Dask executor needs dask[distributed]: {exc}") from None
+        if (address is None) == (local_workers is None):
+            raise RenderError("give exactly one of a scheduler address or a local cluster size")
+        self.setup = setup
+        self.shared_output = shared_output
+        self.cluster = None
+        self.closed = False
+        self.lock = threading.Lock()
+        self.futures: dict[str, tuple[FrameTask, _FrameFuture, Any]] = {}
+        self._processing: tuple[float, list[float]] = (0.0, [])
+        try:
+            if local_workers is not None:
+                # One task per worker thread (not 1.1x): when a worker dies, every task assigned to it
+                # counts towards KilledWorker, so a queued innocent frame must not ride along.
+                with dask.config.set({"distributed.scheduler.allowed-failures": 2,
+                                      "distributed.scheduler.worker-saturation": 1.0}):
+                    self.cluster = LocalCluster(n_workers=max(1, local_workers), threads_per_worker=1,
+                                                processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0")
+                self.client = Client(self.cluster, set_as_default=False)
+            else:
+                self.client = Client(address, timeout=connect_timeout, set_as_default=False)
+        except (OSError, RuntimeError) as exc:  # unreachable scheduler, a local cluster that did not start
+            self._close_cluster()
+            where = f"reach the Dask scheduler {address}" if address else "start the local Dask cluster"
+            raise RenderError(f"cannot {where}: {type(exc).__name__}: {exc}") from None
+        try:
+            self.dashboard_link = self.client.dashboard_link
+        except Exception:  # noqa: BLE001 - a scheduler without a dashboard
+            self.dashboard_link = None
+        try:
+            self._check_workers(connect_timeout)
+            if scene is None:
+                from bsdl.parser import parse
+
+                scene = parse(setup.scene_path, preprocessor=setup.preprocessor)
+            blob = pickle.dumps(scene, protocol=pickle.HIGHEST_PROTOCOL)
+            self.scene_key = hashlib.sha256(blob).hexdigest()
+            self.plugin = SceneOnWorker(blob, self.scene_key)
+            self.client.register_plugin(self.plugin)
+        except BaseException:
+            self._close()
+            raise
+
+    # Start-up.
+
+    def _check_workers(self, timeout: float) -> None:
+        try:
+            self.client.wait_for_workers(1, timeout=timeout)
+        except Exception:  # noqa: BLE001 - TimeoutError of several kinds
+            raise RenderError(f"no Dask worker connected to the scheduler within {timeout:g} s") from None
+        reports = self.client.run(environment_report, self.setup.variant)
+        expected = {"render-anim": __version__, "mitsuba": _package_version("mitsuba"),
+                    "drjit": _package_version("drjit")}
+        problems = []
+        for addr, rep in sorted(reports.items()):
+            diffs = [f"{k} {rep.get(k)} (here {v})" for k, v in expected.items() if rep.get(k) != v]
+            if rep.get("variant_error"):
+                diffs.append(rep["variant_error"])
+            if diffs:
+                problems.append(f"worker {addr}: " + "; ".join(diffs))
+        if problems:
+            raise RenderError("Dask workers do not match this machine: " + " | ".join(problems))
+
+    # The interface.
+
+    def submit(self, task: FrameTask) -> Future:
+        with self.lock:
+            if self.closed:
+                raise RenderError("the executor is shut down")
+            key = f"render-frame-{task.frame!r}-{os.urandom(6).hex()}"
+            dfut = self.client.submit(render_task, self.scene_key, self.setup, task, self.shared_output, key=key,
+                                      pure=False)
+            fut = _FrameFuture(dfut)
+            self.futures[key] = (task, fut, dfut)
+        dfut.add_done_callback(lambda d: self._finish(key))
+        return fut
+
+    def in_progress(self) -> list[float]:
+        """Frames that workers are rendering now (asked of the scheduler at most twice a second)."""
+        now = time.monotonic()
+        if now - self._processing[0] < 0.5 or self.closed:
+            return self._processing[1]
+        try:
+            busy = {k for keys in self.client.processing().values() for k in keys}
+        except Exception:  # noqa: BLE001 - the display is best-effort
+            busy = set()
+        with self.lock:
+            frames = [t.frame for k, (t, _, _) in self.futures.items() if k in busy]
+        self._processing = (now, frames)
+        return frames
+
+    def shutdown(self, cancel: bool = True) -> None:
+        with self.lock:
+            self.closed = True
+            outstanding = list(self.futures.values())
+        if cancel:
+            for _, fut, _ in outstanding:
+                fut.cancel()
+        else:
+            for _, fut, _ in outstanding:
+                try:
+                    fut.exception()
+                except CancelledError:
+                    pass
+        self._close()
+
+    # Results.
+
+    def _finish(self, key: str) -> None:
+        with self.lock:
+            entry = self.futures.pop(key, None)
+        if entry is None:
+            return
+        task, fut, dfut = entry
+        if fut.done():
+            return
+        try:
+            status = dfut.status
+            if status == "cancelled":
+                if self.closed:
+                    fut.cancel()
+                else:  # cancelled by the cluster, not by us: a failure farm.run can report
+                    fut.set_exception(FrameFailed(f"frame {task.frame:g}: the Dask cluster cancelled its task"))
+                return
+            if status == "error":
+                exc = dfut.exception()
+                fut.set_exception(self._failure(task, exc))
+                return
+            record, data = dfut.result()
+            if data is not None:
+                with atomic_path(Path(task.out_dir) / record["file"], ".exr.tmp") as tmp:
+                    tmp.write_bytes(data)
+            fut.set_result(record)
+        except Exception as exc:  # noqa: BLE001 - the frame's Future carries every failure
+            if not fut.done():
+                fut.set_exception(exc if isinstance(exc, RenderError) else
+                                  RenderError(f"frame {task.frame:g}: {type(exc).__name__}: {exc}"))
+
+    @staticmethod
+    def _failure(task: FrameTask, exc: BaseException) -> RenderError:
+        from distributed import KilledWorker
+
+        if isinstance(exc, KilledWorker):
+            return FrameFailed(f"frame {task.frame:g} killed every Dask worker that tried it "
+                               f"(distributed.KilledWorker: {exc})")
+        if isinstance(exc, RenderError) and not isinstance(exc, FrameFailed):
+            return FrameFailed(f"{type(exc).__name__}: {exc}")
+        return exc if isinstance(exc, FrameFailed) else FrameFailed(f"{type(exc).__name__}: {exc}")
+
+    def _close(self) -> None:
+        try:
+            self.client.close(timeout=10)
+        except Exception:  # noqa: BLE001 - closing is best-effort
+            pass
+        self._close_cluster()
+
+    def _close_cluster(self) -> None:
+        if self.cluster is not None:
+            try:
+                self.cluster.close(timeout=20)
+            except Exception:  # noqa: BLE001
+                pass
+            self.cluster = None
