@@ -33,8 +33,13 @@ demo: setup
 gallery: setup
 	$(BIN)/python -m renderfarm.gallery --out render/gallery.png
 
+# Measurements for bench/README.md (a few minutes; nothing is asserted).
 bench: setup
-	$(BIN)/python bench/parse.py
+	$(BIN)/python bench/parse.py --pcpp
+	$(BIN)/python bench/pose.py
+	$(BIN)/python bench/render.py
+	$(BIN)/python bench/farm.py
+	$(BIN)/python bench/cluster.py
 
 lint: setup
 	$(BIN)/ruff check bsdl materials renderfarm tests bench
