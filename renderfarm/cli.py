@@ -241,6 +241,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
     from .frames import parse_frames
     from .manifest import Manifest
     from .progress import Progress
+    from .render import frame_filename
     from .translate import RenderSettings
     from .worker import FrameTask, WorkerSetup
 
@@ -263,7 +264,6 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
         fp_settings = {**settings.fingerprint(), "variant": choice.variant, "motion_blur": motion_blur,
                        "shutter": shutter if motion_blur > 1 else None, "versions": versions(),
                        "python_plugins": choice.variant != "scalar_rgb"}
-        fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
         count = workers or farm.default_workers()
         setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads)
         if scheduler or cluster:
@@ -278,6 +278,12 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
             if shared_output:
                 raise RenderError("--shared-output applies only with --scheduler or --cluster")
             executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after)
+            # Workers boot (Python, Mitsuba, the scene) while the fingerprints are computed here;
+            # frames already recorded as done probably need no worker at all.
+            unrecorded = sum(1 for f in frames if frame_filename(f) not in manifest.frames
+                             or manifest.frames[frame_filename(f)].status != "done")
+            executor.prestart(min(count, unrecorded) if not force else count)
+        fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
 
         def task(f: float) -> FrameTask:
             return FrameTask(f, str(out.resolve()), settings, motion_blur, shutter, seed)

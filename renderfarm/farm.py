@@ -77,6 +77,12 @@ class LocalExecutor:
             self.queue.append((task, future))
         return future
 
+    def prestart(self, count: int) -> None:
+        """Start up to `count` workers now (they boot while the caller does other work)."""
+        with self.lock:
+            while len(self.workers) < min(count, self.size) and not self.setup_error:
+                self.workers.append(self._spawn())
+
     def in_progress(self) -> list[float]:
         """The frame each busy worker holds (for the progress display)."""
         with self.lock:
@@ -124,7 +130,7 @@ class LocalExecutor:
                         _, fut = self.queue.popleft()
                         fut.set_exception(RenderError(f"a render worker failed to start: {self.setup_error}"))
                 wanted = min(self.size, len(self.queue) + sum(1 for w in self.workers if w.task))
-                while len(self.workers) < wanted and not self.setup_error:
+                while len(self.workers) < wanted and not self.setup_error:  # prestarted ones count too
                     self.workers.append(self._spawn())
                 for w in self.workers:
                     if w.ready and w.task is None and self.queue:
