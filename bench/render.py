@@ -43,13 +43,13 @@ def run(variant: str, frames: int, size: int, spp: int) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             cache: dict = {}
             render_frame(scene, values[0], settings, Path(tmp), mi, variant=choice.variant, cache=cache)  # warm-up
+            writes = []
+            # Interleaved, frame by frame, so that drift in the machine's load hits both sides alike.
             for f in values:
                 t = time.perf_counter()
                 render_frame(scene, f, settings, Path(tmp), mi, variant=choice.variant, cache=cache)
                 ours.append(time.perf_counter() - t)
-            descs = [translate(pose(scene, f, cache=cache), settings) for f in values]
-            writes = []
-            for f, desc in zip(values, descs):
+                desc = translate(pose(scene, f, cache=cache), settings)
                 t = time.perf_counter()
                 img = np.array(mi.render(load(desc, mi), seed=frame_seed(path.stem, f), spp=spp), dtype=np.float32)
                 plain.append(time.perf_counter() - t)
