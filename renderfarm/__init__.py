@@ -1,10 +1,12 @@
 """render-anim's rendering side: frames, translation to Mitsuba, workers, files, movie, CLI."""
 
+import functools
+
 __version__ = "0.1.0"
 
 
-def versions() -> dict[str, str]:
-    """The versions that determine a frame's pixels: render-anim, Mitsuba, drjit (no import)."""
+@functools.cache  # installed versions do not change while a process runs
+def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"render-anim": __version__}
@@ -13,7 +15,12 @@ def versions() -> dict[str, str]:
             out[package] = version(package)
         except PackageNotFoundError:
             out[package] = "missing"
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """The versions that determine a frame's pixels: render-anim, Mitsuba, drjit (no import)."""
+    return dict(_versions())
 
 
 class RenderError(Exception):

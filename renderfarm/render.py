@@ -13,7 +13,7 @@ import numpy as np
 import bsdl
 from bsdl.pose import PosedScene, pose
 
-from . import RenderError, __version__
+from . import RenderError, versions
 from .exr import write_exr
 from .translate import RenderSettings, load, resample_rows, translate
 
@@ -55,25 +55,19 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                  shutter: float = 0.5, pose_at=None) -> np.ndarray:  # noqa: ANN001
     """Path-trace a posed frame into a composited (H, W, 4) float32 image. With motion blur, K
     time samples across the shutter are averaged at the same total sample count."""
+    # One time sample is the sharp frame; K samples spread over the shutter share the spp.
+    samples = max(1, motion_blur)
+    spp_each = settings.spp if samples == 1 else max(1, settings.spp // samples)
+    acc = None
     resample = None
-    if motion_blur <= 1:
-        desc = translate(posed, settings)
+    for k in range(samples):
+        sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
+        sub_settings = replace(settings, spp=spp_each, seed=settings.seed + k)
+        desc = translate(sub, sub_settings)
         resample = desc["sensor"].get("__resample__")
-        scene = load(desc, mi)
-        image = np.array(mi.render(scene, seed=settings.seed, spp=settings.spp), dtype=np.float32)
-    else:
-        spp_each = max(1, settings.spp // motion_blur)
-        acc = None
-        for k in range(motion_blur):
-            t = posed.frame + shutter * ((k + 0.5) / motion_blur - 0.5)
-            sub = pose_at(t)
-            sub_settings = replace(settings, spp=spp_each, seed=settings.seed + k)
-            desc = translate(sub, sub_settings)
-            resample = desc["sensor"].get("__resample__")
-            scene = load(desc, mi)
-            img = np.array(mi.render(scene, seed=sub_settings.seed, spp=spp_each), dtype=np.float64)
-            acc = img if acc is None else acc + img
-        image = (acc / motion_blur).astype(np.float32)
+        img = np.array(mi.render(load(desc, mi), seed=sub_settings.seed, spp=spp_each), dtype=np.float64)
+        acc = img if acc is None else acc + img
+    image = (acc / samples).astype(np.float32)
     if resample is not None:
         image = resample_rows(image, resample[1])
     return composite(image, posed.camera.background)
@@ -93,14 +87,12 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     image = render_posed(posed, settings, mi, motion_blur, shutter,
                          lambda t: pose(scene, t, compat=settings.compat, cache=cache))
     path = out_dir / frame_filename(frame)
-    import drjit
-    import mitsuba
-
+    installed = versions()
     metadata: dict[str, Any] = {
         "frame": float(frame), "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,
         "seed": seed, "variant": variant, "max_depth": settings.max_depth, "motion_blur": motion_blur,
-        "render_anim_version": __version__, "mitsuba_version": mitsuba.__version__,
-        "drjit_version": drjit.__version__,
+        "render_anim_version": installed["render-anim"], "mitsuba_version": installed["mitsuba"],
+        "drjit_version": installed["drjit"],
     }
     write_exr(path, image, metadata)
     return FrameResult(frame, path, seed, time.perf_counter() - started, posed.hash)

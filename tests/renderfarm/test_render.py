@@ -46,6 +46,16 @@ def mi():
     return backend.activate(choice), choice.variant
 
 
+def _render_text(mi_variant, tmp_path: Path, text: str, spp: int):
+    """Write a scene, render its frame 0 at the scene's own resolution: (scene, RGBA image)."""
+    mi, variant = mi_variant
+    path = tmp_path / "scene.bsdl3"
+    path.write_text(text)
+    scene = parse(path)
+    result = render_frame(scene, 0.0, RenderSettings(spp=spp), tmp_path, mi, variant=variant)
+    return scene, read_exr(result.path)[0]
+
+
 def _render(mi_variant, path: Path, frame: float, out: Path, spp: int = 4, size: int = SIZE):
     mi, variant = mi_variant
     scene = parse(path)
@@ -146,14 +156,10 @@ sphere (.4, [2, 0, 1]) { matte { diffuse [1,1,1]; } }
 def test_orientation_up_is_up_and_right_is_right(mi, tmp_path: Path, view: str) -> None:
     """A ball right of and above the view axis (camera on -y looking at the origin, z up) must
     appear in the upper right of the image, at the pixel BOOGA's camera model predicts."""
-    path = tmp_path / "orient.bsdl3"
     # Orthographic: the visible width is 2 tan(fov/2) world units (fov 143 is about 6 units).
     fov = "40" if view == "perspective" else "143"
-    path.write_text(ORIENTATION.replace("{view}", view).replace("{fov}", fov).replace("{background}", ""))
-    mi_, variant = mi
-    scene = parse(path)
-    result = render_frame(scene, 0.0, RenderSettings(spp=8), tmp_path, mi_, variant=variant)
-    image, _ = read_exr(result.path)
+    text = ORIENTATION.replace("{view}", view).replace("{fov}", fov).replace("{background}", "")
+    scene, image = _render_text(mi, tmp_path, text, spp=8)
     assert image.shape == (32, 48, 4)
     rows, cols = np.nonzero(image[..., 3] > 0.5)
     assert len(rows) > 0
@@ -166,12 +172,8 @@ def test_orientation_up_is_up_and_right_is_right(mi, tmp_path: Path, view: str) 
 
 
 def test_background_is_composited_and_alpha_kept(mi, tmp_path: Path) -> None:
-    path = tmp_path / "bg.bsdl3"
-    path.write_text(ORIENTATION.replace("{view}", "perspective").replace("{fov}", "40").replace(
-        "{background}", "background [.25, .5, .75];"))
-    mi_, variant = mi
-    result = render_frame(parse(path), 0.0, RenderSettings(spp=4), tmp_path, mi_, variant=variant)
-    image, _ = read_exr(result.path)
+    _, image = _render_text(mi, tmp_path, ORIENTATION.replace("{view}", "perspective").replace("{fov}", "40").replace(
+        "{background}", "background [.25, .5, .75];"), spp=4)
     corner = image[0, 0]
     assert corner[3] == 0.0
     assert np.allclose(corner[:3], [0.25, 0.5, 0.75])
@@ -252,16 +254,11 @@ move { action (0, 1) { direction ([4,0,0]); } sphere (.5, [-2,0,0]) { matte { di
 def test_two_angle_fov_distorts_like_the_original(mi, tmp_path: Path) -> None:
     """`fov (40, 20)` at a square resolution: the vertical angle is half the horizontal one, so a
     ball appears stretched vertically, at the pixel BOOGA's camera model predicts."""
-    path = tmp_path / "fov.bsdl3"
-    path.write_text("""using 3D;
+    scene, image = _render_text(mi, tmp_path, """using 3D;
 camera { perspective { eye [0,-10,0]; lookat [0,0,0]; fov (40, 20); resolution (40, 40); } }
 pointLight (1, [1,1,1]) { position [0,-10,10]; }
 sphere (.4, [1, 0, .6]) { matte { diffuse [1,1,1]; } }
-""")
-    mi_, variant = mi
-    scene = parse(path)
-    result = render_frame(scene, 0.0, RenderSettings(spp=16), tmp_path, mi_, variant=variant)
-    image, _ = read_exr(result.path)
+""", spp=16)
     assert image.shape == (40, 40, 4)
     rows, cols = np.nonzero(image[..., 3] > 0.5)
     posed = pose(scene, 0.0)
