@@ -251,15 +251,15 @@ def _transform_batches(batches: Sequence[tuple[MeshData, np.ndarray]]) -> MeshDa
         k, nv, nf = len(mats), mesh.vertex_count, mesh.face_count
         pos_out = positions[v0:v0 + k * nv].reshape(k, nv, 3)
         nrm_out = normals[v0:v0 + k * nv].reshape(k, nv, 3)
-        # Homogeneous points times the transposed 3x4 rows: translation comes for free.
-        homogeneous = np.hstack([mesh.positions, np.ones((nv, 1))])
-        np.matmul(homogeneous[None], mats[:, :3, :].transpose(0, 2, 1), out=pos_out)
+        # Points times the transposed linear parts, then the translations (cheaper than building
+        # homogeneous coordinates every frame).
+        np.matmul(mesh.positions[None], mats[:, :3, :3].transpose(0, 2, 1), out=pos_out)
+        np.add(pos_out, mats[:, None, :3, 3], out=pos_out)
         # Normals by the inverse transpose, computed as the cofactor matrix (= det * A^-T) so a
         # singular matrix gives no error; the sign of det restores A^-T's direction.
         lin = mats[:, :3, :3]
-        a0, a1, a2 = lin[:, :, 0], lin[:, :, 1], lin[:, :, 2]
-        cof = np.stack([np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)], axis=2)
-        det = np.einsum("ki,ki->k", a0, cof[:, :, 0])
+        cof = _cofactors(lin)
+        det = np.einsum("ki,ki->k", lin[:, :, 0], cof[:, :, 0])
         cof *= np.where(det < 0, -1.0, 1.0)[:, None, None]
         np.matmul(_normals_of(mesh)[None], cof.transpose(0, 2, 1), out=nrm_out)
         face_out = faces[f0:f0 + k * nf].reshape(k, nf, 3)
@@ -273,8 +273,22 @@ def _transform_batches(batches: Sequence[tuple[MeshData, np.ndarray]]) -> MeshDa
         v0 += k * nv
         f0 += k * nf
     length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-    np.divide(normals, length[:, None], out=normals, where=length[:, None] > 0)
+    length[length == 0] = 1.0  # a degenerate normal stays zero
+    normals /= length[:, None]
     return MeshData._wrap(positions, faces, normals)
+
+
+def _cofactors(lin: np.ndarray) -> np.ndarray:
+    """The cofactor matrices (det * A^-T) of a stack of 3x3 matrices, written out element by
+    element: np.cross on (k, 3) columns costs several times more for the few copies a mesh has."""
+    a = [[lin[:, r, c] for c in range(3)] for r in range(3)]
+    cof = np.empty_like(lin)
+    for r in range(3):
+        r1, r2 = (r + 1) % 3, (r + 2) % 3
+        for c in range(3):
+            c1, c2 = (c + 1) % 3, (c + 2) % 3
+            cof[:, r, c] = a[r1][c1] * a[r2][c2] - a[r1][c2] * a[r2][c1]
+    return cof
 
 
 def merge(meshes: Sequence[tuple[MeshData | None, np.ndarray]]) -> MeshData:

@@ -36,18 +36,26 @@ class RenderSettings:
     # Python BSDFs (classic Phong, unlit emission) cost nothing in llvm but 20-40x in scalar, where
     # built-in approximations are used instead (materials' python_plugins).
     python_plugins: bool = True
+    resolution_scale: float = 1.0  # of the camera's resolution, when no resolution is given
+    denoise: bool = False  # Open Image Denoise with albedo and normal AOVs (renderfarm.denoise)
+    time_limit: float | None = None  # seconds per frame: render passes of `spp` until it is spent
 
     def fingerprint(self) -> dict[str, Any]:
         return {"spp": self.spp, "max_depth": self.max_depth, "resolution": self.resolution, "seed": self.seed,
-                "quality": self.quality, "compat": self.compat, "python_plugins": self.python_plugins}
+                "quality": self.quality, "compat": self.compat, "python_plugins": self.python_plugins,
+                "resolution_scale": self.resolution_scale, "denoise": self.denoise, "time_limit": self.time_limit}
 
 
 def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int]:
+    """The rendered size: the explicit resolution, else the camera's times the preset's scale."""
     if settings.resolution is not None:
         return settings.resolution
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
-    return posed.camera.resolution
+    width, height = posed.camera.resolution
+    if settings.resolution_scale == 1.0:
+        return width, height
+    return max(1, round(width * settings.resolution_scale)), max(1, round(height * settings.resolution_scale))
 
 
 def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
@@ -167,6 +175,16 @@ def _canonical(node: n.Object, quality: float, units: dict):  # noqa: ANN202 - (
     return tessellate(node, quality), None
 
 
+def _column_min(points: np.ndarray) -> np.ndarray:
+    # Per column: numpy's axis-0 reduction over (N, 3) rows is about 9x slower than three
+    # strided 1-D reductions, and this runs over every merged vertex of every frame.
+    return np.array([points[:, i].min() for i in range(points.shape[1])])
+
+
+def _column_max(points: np.ndarray) -> np.ndarray:
+    return np.array([points[:, i].max() for i in range(points.shape[1])])
+
+
 def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
     """The scene description for one posed frame (see the module docstring)."""
     if posed.camera is None:
@@ -216,7 +234,7 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
         if group["meshes"]:
             mesh: MeshData = merge(group["meshes"])
             if len(mesh.positions):
-                lo, hi = np.minimum(lo, mesh.positions.min(axis=0)), np.maximum(hi, mesh.positions.max(axis=0))
+                lo, hi = np.minimum(lo, _column_min(mesh.positions)), np.maximum(hi, _column_max(mesh.positions))
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
                                   "normals": mesh.normals, "bsdf": bsdf, **extra}
         if group["spheres"]:
