@@ -17,6 +17,7 @@ keeps killing workers ends as `distributed.KilledWorker` after the scheduler's
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import pickle
@@ -30,7 +31,7 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import RenderError, __version__
+from . import RenderError, versions
 from .atomic import atomic_path
 from .farm import FrameFailed
 from .worker import FrameTask, WorkerSetup, rss_bytes
@@ -41,21 +42,11 @@ _BACKEND: dict[str, Any] = {}
 _LOCK = threading.Lock()
 
 
-def _package_version(name: str) -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(name)
-    except PackageNotFoundError:
-        return "missing"
-
-
 def environment_report(variant: str) -> dict[str, Any]:
     """Run on every worker (client.run): versions and whether `variant` works there."""
     from . import backend
 
-    report: dict[str, Any] = {"render-anim": __version__, "mitsuba": _package_version("mitsuba"),
-                              "drjit": _package_version("drjit"), "pid": os.getpid()}
+    report: dict[str, Any] = {**versions(), "pid": os.getpid()}
     try:
         choice = backend.choose(variant)
         report["variant"] = choice.variant
@@ -124,8 +115,7 @@ def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bo
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    record = {"frame": task.frame, "file": result.path.name, "seed": result.seed, "seconds": result.seconds,
-              "scene_hash": result.scene_hash, "pid": os.getpid(), "rss": rss_bytes()}
+    record = result.record(os.getpid(), rss_bytes())
     return record, data
 
 
@@ -158,7 +148,9 @@ class DaskExecutor:
             raise RenderError(f"the Dask executor needs dask[distributed]: {exc}") from None
         if (address is None) == (local_workers is None):
             raise RenderError("give exactly one of a scheduler address or a local cluster size")
-        self.setup = setup
+        # The scene travels once per worker (the plugin below), not with every task.
+        scene = scene if scene is not None else setup.scene
+        self.setup = dataclasses.replace(setup, scene=None)
         self.shared_output = shared_output
         self.cluster = None
         self.closed = False
@@ -206,8 +198,7 @@ class DaskExecutor:
         except Exception:  # noqa: BLE001 - TimeoutError of several kinds
             raise RenderError(f"no Dask worker connected to the scheduler within {timeout:g} s") from None
         reports = self.client.run(environment_report, self.setup.variant)
-        expected = {"render-anim": __version__, "mitsuba": _package_version("mitsuba"),
-                    "drjit": _package_version("drjit")}
+        expected = versions()
         problems = []
         for addr, rep in sorted(reports.items()):
             diffs = [f"{k} {rep.get(k)} (here {v})" for k, v in expected.items() if rep.get(k) != v]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 import threading
 import time
 from collections import deque
@@ -41,8 +42,10 @@ class _Worker:
     process: Any
     conn: Any
     ready: bool = False
-    task: FrameTask | None = None
-    future: Future | None = None
+    # Sent and not yet answered, in order: the first is being rendered, the rest wait in the
+    # worker's pipe so that it starts its next frame without a round trip to the dispatcher.
+    tasks: deque[tuple[FrameTask, Future]] = field(default_factory=deque)
+    retiring: bool = False  # takes no new frames; stopped once its held ones are answered
     done: int = 0
     rss: int = 0
     rss_ready: int = 0  # after start-up: growth beyond it is what recycling watches
@@ -53,19 +56,21 @@ class LocalExecutor:
     """N spawned worker processes rendering frames (see the module docstring)."""
 
     def __init__(self, setup: WorkerSetup, workers: int, *, recycle_after: int = 200,
-                 recycle_growth: int = 1 << 30) -> None:
+                 recycle_growth: int = 1 << 30, prefetch: int = 1) -> None:
         self.setup = setup
         self.size = max(1, workers)
+        self.depth = 1 + max(0, prefetch)  # frames a worker holds: the one it renders + prefetched
         self.recycle_after = recycle_after
         self.recycle_growth = recycle_growth
         self.ctx = mp.get_context("spawn")
+        self.fork_ctx = mp.get_context("fork") if sys.platform.startswith("linux") else None
         self.queue: deque[tuple[FrameTask, Future]] = deque()
         self.workers: list[_Worker] = []
         self.lock = threading.Lock()
         self.closed = False
         self.setup_error: str | None = None
+        # Started on first use, so that prestart() can still fork (a fork needs a lone thread).
         self.thread = threading.Thread(target=self._loop, name="render-farm", daemon=True)
-        self.thread.start()
 
     # The interface.
 
@@ -75,6 +80,7 @@ class LocalExecutor:
             if self.closed:
                 raise RenderError("the executor is shut down")
             self.queue.append((task, future))
+        self._start_dispatcher()
         return future
 
     def prestart(self, count: int) -> None:
@@ -82,11 +88,12 @@ class LocalExecutor:
         with self.lock:
             while len(self.workers) < min(count, self.size) and not self.setup_error:
                 self.workers.append(self._spawn())
+        self._start_dispatcher()
 
     def in_progress(self) -> list[float]:
         """The frame each busy worker holds (for the progress display)."""
         with self.lock:
-            return [w.task.frame for w in self.workers if w.task is not None]
+            return [w.tasks[0][0].frame for w in self.workers if w.tasks]
 
     def shutdown(self, cancel: bool = True) -> None:
         with self.lock:
@@ -95,15 +102,29 @@ class LocalExecutor:
                 while self.queue:
                     _, fut = self.queue.popleft()
                     fut.cancel()
-        self.thread.join(timeout=30)
+        if self.thread.is_alive():
+            self.thread.join(timeout=30)
         for w in self.workers:
             self._stop(w, kill=True)
 
     # The dispatcher thread.
 
+    def _start_dispatcher(self) -> None:
+        if not self.thread.is_alive() and not self.thread.ident:
+            self.thread.start()
+
+    def _fork_is_safe(self) -> bool:
+        """A fork copies only the calling thread and all memory: safe while this process runs no
+        other thread and has not imported drjit (whose thread pool and JIT state do not survive)."""
+        return (self.fork_ctx is not None and threading.active_count() == 1
+                and "drjit" not in sys.modules and "mitsuba" not in sys.modules)
+
     def _spawn(self) -> _Worker:
-        parent, child = self.ctx.Pipe()
-        process = self.ctx.Process(target=serve, args=(child, self.setup), daemon=True)
+        # Forked workers skip the interpreter start and the imports (about 0.3 s each); replacements
+        # started later, while the dispatcher thread runs, are spawned.
+        ctx = self.fork_ctx if self._fork_is_safe() else self.ctx
+        parent, child = ctx.Pipe()
+        process = ctx.Process(target=serve, args=(child, self.setup), daemon=True)
         process.start()
         child.close()
         return _Worker(process, parent, started=time.monotonic())
@@ -123,25 +144,34 @@ class LocalExecutor:
     def _loop(self) -> None:
         while True:
             with self.lock:
-                if self.closed and not any(w.task for w in self.workers):
+                if self.closed and not any(w.tasks for w in self.workers):
                     return
                 if self.setup_error:
                     while self.queue:
                         _, fut = self.queue.popleft()
                         fut.set_exception(RenderError(f"a render worker failed to start: {self.setup_error}"))
-                wanted = min(self.size, len(self.queue) + sum(1 for w in self.workers if w.task))
-                while len(self.workers) < wanted and not self.setup_error:  # prestarted ones count too
+                active = [w for w in self.workers if not w.retiring]
+                wanted = min(self.size, len(self.queue) + sum(1 for w in active if w.tasks))
+                while len(active) < wanted and not self.setup_error:  # prestarted ones count too
                     self.workers.append(self._spawn())
-                for w in self.workers:
-                    if w.ready and w.task is None and self.queue:
-                        task, fut = self.queue.popleft()
-                        if not fut.set_running_or_notify_cancel():
-                            continue
-                        w.task, w.future = task, fut
-                        try:
-                            w.conn.send(task)
-                        except (OSError, BrokenPipeError):
-                            pass  # the death is noticed below
+                    active.append(self.workers[-1])
+                # Breadth first: every idle worker gets a frame before any gets a second one, and
+                # frames are prefetched only while there are more waiting than workers, so that
+                # at the end of a run no worker sits idle while another holds two.
+                for depth in range(1, self.depth + 1):
+                    if depth > 1 and len(self.queue) < len(active):
+                        break
+                    for w in active:
+                        if w.ready and len(w.tasks) < depth and self.queue and not self._recycle_due(w, 1):
+                            task, fut = self.queue.popleft()
+                            # A prefetched frame handed back by a dead worker is already running.
+                            if not fut.running() and not fut.set_running_or_notify_cancel():
+                                continue
+                            w.tasks.append((task, fut))
+                            try:
+                                w.conn.send(task)
+                            except (OSError, BrokenPipeError):
+                                pass  # the death is noticed below
             if not self.workers:
                 time.sleep(0.05)
                 continue
@@ -172,17 +202,25 @@ class LocalExecutor:
                 self.setup_error = message[1]
             self._retire(w)
             return
-        fut, w.task, w.future = w.future, None, None
+        _, fut = w.tasks.popleft()
         w.rss = message[-1]
         w.done += 1
         if kind == "done":
-            _, frame, name, seed, seconds, scene_hash, rss = message
-            fut.set_result({"frame": frame, "file": name, "seed": seed, "seconds": seconds, "scene_hash": scene_hash,
-                            "pid": w.process.pid, "rss": rss})
+            fut.set_result(message[1])
         else:
             fut.set_exception(FrameFailed(message[2]))
-        if w.done >= self.recycle_after or (self.recycle_growth and w.rss - w.rss_ready > self.recycle_growth):
+        if w.done >= self.recycle_after or self._grown(w):
+            w.retiring = True
+        if w.retiring and not w.tasks:
             self._retire(w)  # a fresh worker replaces it on demand
+
+    def _recycle_due(self, w: _Worker, extra: int = 0) -> bool:
+        """Whether `w` should take no more frames: it has rendered (or holds) `recycle_after`
+        frames, or its memory grew past the limit since start-up."""
+        return w.retiring or w.done + len(w.tasks) + extra > self.recycle_after or self._grown(w)
+
+    def _grown(self, w: _Worker) -> bool:
+        return bool(self.recycle_growth and w.rss - w.rss_ready > self.recycle_growth)
 
     def _retire(self, w: _Worker) -> None:
         with self.lock:
@@ -195,9 +233,14 @@ class LocalExecutor:
         with self.lock:
             if w in self.workers:
                 self.workers.remove(w)
-        if w.future is not None:
-            w.future.set_exception(WorkerDied(f"worker {w.process.pid} died (exit code {code}) while rendering "
-                                              f"frame {w.task.frame:g}"))
+        if w.tasks:
+            # Only the frame it was rendering is charged; prefetched ones go back to the front.
+            (task, fut), *waiting = w.tasks
+            with self.lock:
+                for item in reversed(waiting):
+                    self.queue.appendleft(item)
+            fut.set_exception(WorkerDied(f"worker {w.process.pid} died (exit code {code}) while rendering "
+                                         f"frame {task.frame:g}"))
         elif not w.ready:
             with self.lock:
                 self.setup_error = self.setup_error or f"worker {w.process.pid} exited with code {code} at start-up"
@@ -244,7 +287,8 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
                 exc = fut.exception()
                 if exc is None:
                     r = fut.result()
-                    manifest.record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done"))
+                    manifest.record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done",
+                                                spp=r.get("spp"), time_limit=r.get("time_limit")))
                     report.rendered.append(f)
                     report.render_seconds += r["seconds"]
                     emit("frame", {"frame": f, **r})

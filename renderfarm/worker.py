@@ -1,7 +1,9 @@
 """A render worker process: parses the scene once, activates the backend once, then renders the
 frames it is sent, one at a time, and reports each result (or error) back.
 
-Runs in a `spawn`ed process (never forked: drjit's thread pool does not survive a fork)."""
+Started by forking the main process when that is safe (before drjit is imported there and
+before any other thread runs: the child inherits the imported modules for free) and by `spawn`
+otherwise (drjit's thread pool does not survive a fork)."""
 
 from __future__ import annotations
 
@@ -19,6 +21,9 @@ class WorkerSetup:
     variant: str
     llvm_path: str | None
     threads: int
+    # The scene the main process parsed and checked (nodes pickle small): workers render exactly
+    # that, even if the file is edited during a long run; None makes the worker parse scene_path.
+    scene: Any = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +55,7 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
 
         choice = backend.Choice(setup.variant, "chosen by the farm", setup.llvm_path)
         mi = backend.activate(choice, setup.threads)
-        scene = parse(setup.scene_path, preprocessor=setup.preprocessor)
+        scene = setup.scene if setup.scene is not None else parse(setup.scene_path, preprocessor=setup.preprocessor)
         cache: dict = {}
         conn.send(("ready", os.getpid(), rss_bytes()))
     except BaseException as exc:  # noqa: BLE001 - report any set-up failure to the parent
@@ -67,7 +72,7 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
             result = render_frame(scene, task.frame, task.settings, Path(task.out_dir), mi, variant=setup.variant,
                                   cache=cache, motion_blur=task.motion_blur, shutter=task.shutter,
                                   base_seed=task.base_seed)
-            conn.send(("done", task.frame, result.path.name, result.seed, result.seconds, result.scene_hash,
-                       rss_bytes()))
+            rss = rss_bytes()
+            conn.send(("done", result.record(os.getpid(), rss), rss))
         except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
             conn.send(("error", task.frame, f"{type(exc).__name__}: {exc}", traceback.format_exc(), rss_bytes()))
