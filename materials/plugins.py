@@ -153,6 +153,12 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
         def eval_pdf(self, ctx, si, wo, active=True):
             return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
 
+        def eval_diffuse_reflectance(self, si, active=True):
+            # The albedo AOV (the denoiser's guide) is the view-independent diffuse colour; Mitsuba's
+            # default evaluates the BSDF at normal incidence times pi, which adds ks*cos^n and can
+            # exceed 1.
+            return self.kd.eval(si, active)
+
         def traverse(self, callback) -> None:
             pass
 

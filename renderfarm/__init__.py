@@ -10,7 +10,7 @@ def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"render-anim": __version__}
-    for package in ("mitsuba", "drjit"):
+    for package in ("mitsuba", "drjit", "pyoidn"):
         try:
             out[package] = version(package)
         except PackageNotFoundError:
@@ -19,7 +19,8 @@ def _versions() -> tuple[tuple[str, str], ...]:
 
 
 def versions() -> dict[str, str]:
-    """The versions that determine a frame's pixels: render-anim, Mitsuba, drjit (no import)."""
+    """The versions that determine a frame's pixels: render-anim, Mitsuba, drjit and the denoiser
+    (pyoidn), read from the installed metadata (no import)."""
     return dict(_versions())
 
 

@@ -200,11 +200,17 @@ def _fmt(v) -> str:  # noqa: ANN001
               "animation window at step 1; a static scene: frame 0).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it.")
-@click.option("--spp", type=click.IntRange(1), default=16, show_default=True, help="Samples per pixel.")
+@click.option("--quality", type=click.Choice(["preview", "draft", "final"]), default="final", show_default=True,
+              help="Preset for resolution scale, spp, max depth and denoising (explicit options override).")
+@click.option("--spp", type=click.IntRange(1), default=None, help="Samples per pixel (per pass with --time-limit).")
 @click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
 @click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
               show_default=True, help="Mitsuba variant.")
-@click.option("--max-depth", type=click.IntRange(1), default=6, show_default=True, help="Path length limit.")
+@click.option("--max-depth", type=click.IntRange(1), default=None, help="Path length limit.")
+@click.option("--denoise/--no-denoise", default=None,
+              help="Open Image Denoise with albedo and normal AOVs; raw and AOVs kept in the EXR.")
+@click.option("--time-limit", type=click.FloatRange(0.0, min_open=True), default=None, metavar="SECONDS",
+              help="Per frame: render passes of --spp samples until the time is spent (at least one).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Base seed (per-frame seeds derive from it).")
 @click.option("--motion-blur", type=click.IntRange(1), default=1, show_default=True,
               help="Time samples per frame across the shutter.")
@@ -228,8 +234,9 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--shared-output", is_flag=True,
               help="With --scheduler/--cluster: workers write into --out themselves (a shared filesystem).")
 @_scene_options
-def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, resolution: str | None, variant: str,
-           max_depth: int, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
+def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: str, spp: int | None,
+           resolution: str | None, variant: str, max_depth: int | None, denoise: bool | None,
+           time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
            threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
@@ -241,6 +248,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
     from .frames import parse_frames
     from .manifest import Manifest
     from .progress import Progress
+    from .quality import resolve_quality
     from .render import frame_filename
     from .translate import RenderSettings
     from .worker import FrameTask, WorkerSetup
@@ -254,7 +262,15 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
             frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
         else:
             frames = parse_frames(frames_spec)
-        settings = RenderSettings(spp=spp, max_depth=max_depth, resolution=_resolution(resolution), compat=compat)
+        preset = resolve_quality(quality, spp=spp, max_depth=max_depth, denoise=denoise,
+                                 resolution_given=resolution is not None)
+        settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),
+                                  compat=compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
+                                  time_limit=time_limit)
+        if settings.denoise:
+            from .denoise import check_available
+
+            check_available()
         choice = backend.choose(variant)
         if choice.warning:
             click.echo(f"warning: {choice.warning}", err=True)
@@ -265,7 +281,8 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, spp: int, r
                        "shutter": shutter if motion_blur > 1 else None, "versions": versions(),
                        "python_plugins": choice.variant != "scalar_rgb"}
         count = workers or farm.default_workers()
-        setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads)
+        setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads,
+                            scene=parsed)
         if scheduler or cluster:
             from .dask_executor import DaskExecutor
 
@@ -375,6 +392,34 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
         sys.exit(2)
 
 
+@main.command()
+@click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--frames", "frames_spec", default=None, help="Frames to re-denoise (default: every finished frame).")
+@click.option("--no-movie", is_flag=True, help="Do not re-assemble the movie afterwards.")
+def denoise(out_dir: str, frames_spec: str | None, no_movie: bool) -> None:
+    """Denoise OUT_DIR's frames again from the raw, albedo and normal layers they keep."""
+    from . import RenderError
+    from .denoise import Denoiser, redenoise_exr
+    from .frames import parse_frames
+    from .manifest import Manifest
+
+    try:
+        manifest = Manifest(Path(out_dir))
+        wanted = None if frames_spec is None else set(parse_frames(frames_spec))
+        frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
+        if not frames:
+            raise RenderError(f"{out_dir}: no finished frames to denoise" + (f" in {frames_spec}" if frames_spec else ""))
+        with Denoiser() as denoiser:
+            for _, path in frames:
+                redenoise_exr(path, denoiser)
+        click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
+        if not no_movie:
+            _assemble(Path(out_dir), manifest, False)
+    except RenderError as err:
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+
+
 def _resolution(text: str | None) -> tuple[int, int] | None:
     from . import RenderError
 
@@ -417,6 +462,13 @@ def doctor() -> None:
         click.echo(f"ffmpeg: {imageio_ffmpeg.get_ffmpeg_exe()}")
     except Exception as exc:  # noqa: BLE001 - report whatever went wrong
         click.echo(f"ffmpeg: not available ({exc}); fix: pip install imageio-ffmpeg")
+    try:
+        import pyoidn
+
+        click.echo(f"denoiser: Open Image Denoise (pyoidn {versions()['pyoidn']}), "
+                   f"CPU {'supported' if pyoidn.Device.is_cpu_available() else 'NOT supported (needs SSE4.1)'}")
+    except Exception as exc:  # noqa: BLE001 - report whatever went wrong
+        click.echo(f"denoiser: not available ({exc}); fix: pip install pyoidn (or render with --no-denoise)")
     cpp = find_cpp()
     click.echo(f"C preprocessor: {cpp or 'GNU cpp not found; using pcpp (slower); fix: apt-get install cpp'}")
 
@@ -435,13 +487,15 @@ def doctor() -> None:
 @click.option("--spp", type=click.IntRange(1), default=None, help="With --update: samples per pixel (default 1024).")
 @click.option("--resolution", default=None, help="With --update: WxH (default 64x64).")
 @click.option("--seed", type=int, default=None, help="With --update: base seed (default 0).")
+@click.option("--denoise", is_flag=True, default=None,
+              help="With --update: render checks through the denoiser (the raw layer is compared).")
 @click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing.")
 @click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped.")
 @click.option("--statistical", is_flag=True,
               help="Layer 3: a Welch t-test against a high-sample reference, valid across backends "
                    "(slow; with --update, makes the reference).")
 def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, report_dir: str | None, variant: str,
-          spp: int | None, resolution: str | None, seed: int | None, snapshots_only: bool,
+          spp: int | None, resolution: str | None, seed: int | None, denoise: bool | None, snapshots_only: bool,
           require_pixels: bool, statistical: bool) -> None:
     """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
     from dataclasses import replace
@@ -457,13 +511,13 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
     try:
         frames = parse_frames(frames_spec) if frames_spec else None
         settings = None
-        if spp is not None or resolution is not None or seed is not None:
+        if spp is not None or resolution is not None or seed is not None or denoise:
             if not update:
-                raise RenderError("--spp, --resolution and --seed only apply with --update "
+                raise RenderError("--spp, --resolution, --seed and --denoise only apply with --update "
                                   "(a check renders with the golden's settings)")
             settings = GoldenSettings()
             settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
-                               base_seed=settings.base_seed if seed is None else seed)
+                               base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise))
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
         sys.exit(2)

@@ -23,35 +23,68 @@ def _header_value(value: Any) -> Any:
     return str(value)
 
 
-def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str, Any], *, half: bool = False) -> None:
+# Channel letters of the extra layers a denoised frame keeps (EXR layer "raw" holds raw.R, raw.G,
+# raw.B, raw.A): the undenoised frame and the denoiser's auxiliary images, so nothing is lost and a
+# frame can be re-denoised later.
+LAYER_CHANNELS = {"raw": "RGBA", "albedo": "RGB", "normal": "XYZ"}
+
+
+def _layer_channels(name: str, count: int) -> str:
+    letters = LAYER_CHANNELS.get(name, "RGBA"[:count])
+    if len(letters) != count:
+        raise RenderError(f"layer {name!r} needs {len(letters)} channels ({letters}), got {count}")
+    return letters
+
+
+def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str, Any], *, half: bool = False,
+              layers: dict[str, np.ndarray] | None = None) -> None:
     """Write an (H, W, 4) linear RGBA image to `path` atomically: a finished frame file is
-    always complete, and an interrupted write leaves only a temporary file that is removed."""
+    always complete, and an interrupted write leaves only a temporary file that is removed.
+    `layers` adds named (H, W, C) images as EXR layers (`name.R`, ... see LAYER_CHANNELS)."""
     import OpenEXR
 
-    data = np.ascontiguousarray(rgba, dtype=np.float16 if half else np.float32)
+    dtype = np.float16 if half else np.float32
+    data = np.ascontiguousarray(rgba, dtype=dtype)
     if data.ndim != 3 or data.shape[2] != 4:
         raise RenderError(f"expected an (H, W, 4) image, got shape {data.shape}")
+    channels: dict[str, np.ndarray] = {"RGBA": data}
+    for name, image in (layers or {}).items():
+        if image.shape[:2] != data.shape[:2]:
+            raise RenderError(f"layer {name!r} is {image.shape[:2]}, the image {data.shape[:2]}")
+        for i, letter in enumerate(_layer_channels(name, image.shape[2])):
+            # One contiguous plane per channel: the OpenEXR package misreads strided views.
+            channels[f"{name}.{letter}"] = np.ascontiguousarray(image[..., i], dtype=dtype)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     header.update({k: _header_value(v) for k, v in metadata.items()})
-    with atomic_path(path, ".exr.tmp") as tmp, OpenEXR.File(header, {"RGBA": data}) as f:
+    with atomic_path(path, ".exr.tmp") as tmp, OpenEXR.File(header, channels) as f:
         f.write(str(tmp))
 
 
-def read_exr(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, Any]]:
-    """(RGBA float32 image, header) of an EXR written by write_exr."""
+def read_exr(path: str | os.PathLike[str], layer: str | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    """(float32 image, header) of an EXR written by write_exr: the RGBA image, or with `layer`
+    that layer's channels (H, W, C) in LAYER_CHANNELS order."""
     import OpenEXR
 
-    with OpenEXR.File(str(path)) as f:
+    with OpenEXR.File(str(path), separate_channels=True) as f:
         header = dict(f.header())
         channels = f.channels()
-        if "RGBA" in channels:
-            pixels = np.asarray(channels["RGBA"].pixels, dtype=np.float32)
-        else:
+        if layer is None:
             names = [c for c in ("R", "G", "B", "A") if c in channels]
-            pixels = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
+        else:
+            present = sorted(c.split(".", 1)[1] for c in channels if c.startswith(f"{layer}."))
+            if not present:
+                raise RenderError(f"{path}: no layer {layer!r} (has {', '.join(exr_layers(channels)) or 'none'})")
+            order = LAYER_CHANNELS.get(layer, "RGBA")
+            names = [f"{layer}.{c}" for c in sorted(present, key=lambda c: order.find(c) % 99)]
+        pixels = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
     out = {}
     for k, v in header.items():
         if isinstance(v, np.ndarray) and v.size == 1:
             v = v.item()
         out[k] = v
     return pixels, out
+
+
+def exr_layers(channels: Any) -> list[str]:
+    """The layer names among EXR channel names (those with a dot), e.g. ['albedo', 'normal', 'raw']."""
+    return sorted({c.split(".", 1)[0] for c in channels if "." in c})

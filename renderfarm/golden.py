@@ -227,6 +227,11 @@ class GoldenSettings:
     max_depth: int = 6
     base_seed: int = 0
     compat: str | None = None
+    # Render through the denoiser (the pipeline users run) but compare the raw layer: the raw
+    # frame follows the sampling noise the tolerances and the statistical test are built on,
+    # while the denoised one is a deterministic but biased function of it that changes with the
+    # OIDN version and model.
+    denoise: bool = False
 
 
 def _stem(frame: float) -> str:
@@ -309,9 +314,10 @@ def _render(scene, frame: float, gs: GoldenSettings, out_dir: Path, mi, variant:
     from .render import render_frame
     from .translate import RenderSettings
 
-    settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat)
+    settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat,
+                              denoise=gs.denoise)
     result = render_frame(scene, frame, settings, out_dir, mi, variant=variant, base_seed=gs.base_seed)
-    image, _ = read_exr(result.path)
+    image, _ = read_exr(result.path, "raw" if gs.denoise else None)
     return image
 
 
@@ -438,7 +444,8 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
             stale.discard(f"{stem}.json")
             if pixels:
                 img = _render(scene, f, settings, Path(tmp), mi, used)
-                write_exr(golden_dir / f"{stem}.exr", img, {"frame": float(f), "variant": used}, half=True)
+                write_exr(golden_dir / f"{stem}.exr", img, {"frame": float(f), "variant": used,
+                                                            "layer": "raw" if settings.denoise else "RGBA"}, half=True)
                 stale.discard(f"{stem}.exr")
             result.frames.append(FrameCheck(f))
     for name in stale:

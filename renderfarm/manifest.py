@@ -25,6 +25,8 @@ class FrameRecord:
     seconds: float
     status: str  # "done" or "failed"
     error: str | None = None
+    spp: int | None = None  # samples per pixel taken (a --time-limit render decides it per frame)
+    time_limit: float | None = None  # the per-frame budget it was rendered with, if any
 
 
 def fingerprint(scene_hash: str, settings: dict[str, Any]) -> str:

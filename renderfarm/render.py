@@ -14,6 +14,8 @@ import bsdl
 from bsdl.pose import PosedScene, pose
 
 from . import RenderError, versions
+from .compositing import composite_background
+from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp
 from .exr import write_exr
 from .translate import RenderSettings, load, resample_rows, translate
 
@@ -34,14 +36,6 @@ def frame_filename(frame: float) -> str:
     return f"frame_{sign}{whole:06d}{frac}.exr"
 
 
-def composite(rgba: np.ndarray, background: tuple[float, float, float]) -> np.ndarray:
-    """Rays that hit nothing show the background colour; it lights nothing (alpha is kept)."""
-    out = rgba.copy()
-    alpha = out[..., 3:4]
-    out[..., :3] = out[..., :3] + (1.0 - alpha) * np.asarray(background, dtype=out.dtype)
-    return out
-
-
 @dataclass(frozen=True, slots=True)
 class FrameResult:
     frame: float
@@ -49,28 +43,119 @@ class FrameResult:
     seed: int
     seconds: float
     scene_hash: str
+    spp: int = 0  # samples per pixel taken (more than asked when --time-limit added passes)
+    time_limit: float | None = None
+
+    def record(self, pid: int, rss: int) -> dict[str, Any]:
+        """The frame's result as the farm reports it (and the manifest keeps it)."""
+        return {"frame": self.frame, "file": self.path.name, "seed": self.seed, "seconds": self.seconds,
+                "scene_hash": self.scene_hash, "spp": self.spp, "time_limit": self.time_limit, "pid": pid, "rss": rss}
+
+
+@dataclass(slots=True)
+class RenderedFrame:
+    """A path-traced frame: `image` is what the EXR's RGBA holds (denoised if asked, background
+    composited); `layers` the extra EXR layers (with denoising: the raw render before the
+    background, its albedo and normal)."""
+
+    image: np.ndarray
+    layers: dict[str, np.ndarray]
+    spp: int
+    passes: int
+
+
+class _Accumulator:
+    """Sums equally weighted renders; one render stays float32 untouched (bit-identical to a plain
+    render), several are summed in double precision."""
+
+    def __init__(self) -> None:
+        self.total: np.ndarray | None = None
+        self.count = 0
+
+    def add(self, image: Any) -> None:
+        if self.count == 0:
+            self.total = np.array(image, dtype=np.float32)
+        else:
+            if self.count == 1:
+                self.total = self.total.astype(np.float64)
+            self.total += np.asarray(image, dtype=np.float64)
+        self.count += 1
+
+    def mean(self) -> np.ndarray:
+        return self.total if self.count == 1 else (self.total / self.count).astype(np.float32)
 
 
 def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: int = 1,  # noqa: ANN001
-                 shutter: float = 0.5, pose_at=None) -> np.ndarray:  # noqa: ANN001
-    """Path-trace a posed frame into a composited (H, W, 4) float32 image. With motion blur, K
-    time samples across the shutter are averaged at the same total sample count."""
-    # One time sample is the sharp frame; K samples spread over the shutter share the spp.
+                 shutter: float = 0.5, pose_at=None, denoiser: Denoiser | None = None,  # noqa: ANN001
+                 clock=time.perf_counter) -> RenderedFrame:  # noqa: ANN001
+    """Path-trace a posed frame. With motion blur, K time samples across the shutter are averaged
+    at the same total sample count; with a time limit, passes of that many samples (new seeds)
+    are added while the next one is expected to fit; with denoising, the albedo and normal AOVs
+    are rendered over the same loaded scenes and the composited colour is denoised."""
+    started = clock()
     samples = max(1, motion_blur)
     spp_each = settings.spp if samples == 1 else max(1, settings.spp // samples)
-    acc = None
+    loaded: list[Any] = []  # with a time limit: per time sample, loaded once for all passes
     resample = None
-    for k in range(samples):
-        sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
-        sub_settings = replace(settings, spp=spp_each, seed=settings.seed + k)
-        desc = translate(sub, sub_settings)
-        resample = desc["sensor"].get("__resample__")
-        img = np.array(mi.render(load(desc, mi), seed=sub_settings.seed, spp=spp_each), dtype=np.float64)
-        acc = img if acc is None else acc + img
-    image = (acc / samples).astype(np.float32)
+    colour, aux = _Accumulator(), _Accumulator()
+    passes = 0
+    while True:
+        for k in range(samples):
+            if k < len(loaded):
+                scene = loaded[k]
+            else:
+                sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
+                desc = translate(sub, replace(settings, spp=spp_each))
+                resample = desc["sensor"].get("__resample__")
+                scene = load(desc, mi)
+                if settings.time_limit is not None:
+                    loaded.append(scene)
+            seed = settings.seed + passes * samples + k
+            colour.add(mi.render(scene, seed=seed, spp=spp_each))
+            if settings.denoise:
+                aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed,
+                                  spp=aux_spp(spp_each, mi.variant())))
+            del scene  # one loaded scene at a time unless the passes reuse them
+        passes += 1
+        elapsed = clock() - started
+        if settings.time_limit is None or elapsed + elapsed / passes > settings.time_limit:
+            break
+    image = colour.mean()
     if resample is not None:
         image = resample_rows(image, resample[1])
-    return composite(image, posed.camera.background)
+    layers: dict[str, np.ndarray] = {}
+    if settings.denoise:
+        # Denoised before the background is composited: the flat background stays exact (the
+        # network would otherwise tint it by a few thousandths) and nothing of it bleeds into
+        # the objects; uncovered pixels are black with zero albedo and normal, consistently.
+        aovs = aux.mean()
+        if resample is not None:
+            aovs = resample_rows(aovs, resample[1])
+        albedo, normal = aux_layers(aovs)
+        layers = {"raw": image.copy(), "albedo": albedo, "normal": normal}
+        image[..., :3] = (denoiser or _default_denoiser()).denoise(image[..., :3], albedo, normal)
+    composite_background(image, posed.camera.background)
+    return RenderedFrame(image, layers, passes * samples * spp_each, passes)
+
+
+_PER_PROCESS: dict[str, Any] = {}
+
+
+def _aux_integrator(mi):  # noqa: ANN001, ANN202 - a loaded mitsuba integrator
+    key = f"aux:{mi.variant()}"
+    if key not in _PER_PROCESS:
+        _PER_PROCESS[key] = mi.load_dict(aux_integrator())
+    return _PER_PROCESS[key]
+
+
+def _default_denoiser() -> Denoiser:
+    """One denoiser per process, with as many threads as the renderer has: a farm worker renders
+    on one thread, and N workers' denoisers must not each claim every core."""
+    if "denoiser" not in _PER_PROCESS:
+        import drjit as dr
+
+        _PER_PROCESS["denoiser"] = Denoiser(num_threads=max(1, dr.thread_count()))
+    return _PER_PROCESS["denoiser"]
 
 
 def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_dir: Path, mi, *,  # noqa: ANN001
@@ -84,15 +169,20 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     seed = frame_seed(Path(scene.path).stem, frame, base_seed)
     settings = replace(settings, seed=seed, python_plugins=variant != "scalar_rgb")
-    image = render_posed(posed, settings, mi, motion_blur, shutter,
-                         lambda t: pose(scene, t, compat=settings.compat, cache=cache))
+    rendered = render_posed(posed, settings, mi, motion_blur, shutter,
+                            lambda t: pose(scene, t, compat=settings.compat, cache=cache))
     path = out_dir / frame_filename(frame)
     installed = versions()
     metadata: dict[str, Any] = {
         "frame": float(frame), "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,
         "seed": seed, "variant": variant, "max_depth": settings.max_depth, "motion_blur": motion_blur,
+        "spp_taken": rendered.spp, "passes": rendered.passes, "denoised": settings.denoise,
+        "time_limit": settings.time_limit or 0.0,
         "render_anim_version": installed["render-anim"], "mitsuba_version": installed["mitsuba"],
-        "drjit_version": installed["drjit"],
+        "drjit_version": installed["drjit"], "background": " ".join(f"{c:.9g}" for c in posed.camera.background),
     }
-    write_exr(path, image, metadata)
-    return FrameResult(frame, path, seed, time.perf_counter() - started, posed.hash)
+    if settings.denoise:
+        metadata["pyoidn_version"] = installed["pyoidn"]
+    write_exr(path, rendered.image, metadata, layers=rendered.layers)
+    return FrameResult(frame, path, seed, time.perf_counter() - started, posed.hash, rendered.spp,
+                       settings.time_limit)
