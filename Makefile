@@ -40,6 +40,7 @@ bench: setup
 	$(BIN)/python bench/render.py
 	$(BIN)/python bench/farm.py
 	$(BIN)/python bench/cluster.py
+	$(BIN)/python bench/quality.py
 
 lint: setup
 	$(BIN)/ruff check bsdl materials renderfarm tests bench

@@ -26,7 +26,7 @@ def run(frames: int, workers: int, size: int, spp: int, extra: list[str] | None 
     with tempfile.TemporaryDirectory() as tmp:
         args = [sys.executable, "-m", "renderfarm.cli", str(SCENE), "--frames", f"0:{frames / 2!r}:0.5",
                 "--resolution", f"{size}x{size}", "--spp", str(spp), "--workers", str(workers), "--out",
-                str(Path(tmp) / "out"), "--no-movie", "--log-json", *(extra or [])]
+                str(Path(tmp) / "out"), "--no-movie", "--no-denoise", "--log-json", *(extra or [])]
         t = time.perf_counter()
         r = subprocess.run(args, capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t

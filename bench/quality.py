@@ -96,6 +96,16 @@ def errors(frames: dict[float, np.ndarray], refs: dict[float, np.ndarray]) -> di
             "flicker_floor": float(np.mean(floor))}
 
 
+def _raw_composited(path: Path) -> np.ndarray:
+    """The undenoised frame a denoised EXR keeps, with its background composited (RGB)."""
+    from renderfarm.compositing import composite_background
+    from renderfarm.exr import read_exr
+
+    raw, header = read_exr(path, "raw")
+    composite_background(raw, tuple(float(c) for c in header["background"].split()))
+    return raw[..., :3]
+
+
 def render_cli(scene: Path, frames: str, extra: list[str], workers: int = 2) -> tuple[float, int, Path, Path]:
     """(wall s, frames rendered, output folder, temporary root) of one real CLI run."""
     root = Path(tempfile.mkdtemp(prefix="quality-"))
@@ -125,12 +135,12 @@ def presets_table(frames: int, larger_frames: int) -> None:
         wall, done, out, root = render_cli(SWING, spec, ["--quality", name])
         got = {f: read_exr(out / _name(f))[0][..., :3] for f in REF_FRAMES}
         e = errors(got, refs)
-        raw = errors({f: read_exr(out / _name(f), "raw")[0][..., :3] for f in REF_FRAMES}, refs) if p.denoise else e
+        raw = errors({f: _raw_composited(out / _name(f)) for f in REF_FRAMES}, refs) if p.denoise else e
         shutil.rmtree(root)
         lwall, ldone, _, lroot = render_cli(LARGER, f"0:{larger_frames}", ["--quality", name])
         shutil.rmtree(lroot)
         size = round(SIZE * p.resolution_scale)
-        print(f"{name:<8} {f'{size}x{size}':>9} {p.spp:4d} {p.max_depth:5d} {str(p.denoise):>7} {wall / done:8.3f} "
+        print(f"{name:<8} {f'{size}x{size}':>9} {p.spp:4d} {p.max_depth:5d} {p.denoise_quality if p.denoise else '-':>7} {wall / done:8.3f} "
               f"{e['flip']:7.4f} {e['psnr']:6.2f} {e['flicker']:8.4f} {raw['flip']:8.4f} {raw['flicker']:11.4f} "
               f"{lwall / ldone:14.3f}", flush=True)
     print(f"reference pair's own flicker over the static pixels: {e['flicker_floor']:.4f}")
@@ -142,21 +152,24 @@ def explore(threads: int) -> None:
     from bsdl.parser import parse
     from bsdl.pose import pose
     from renderfarm import backend
+    from renderfarm.denoise import AUX_SPP
     from renderfarm.render import frame_seed, render_posed
     from renderfarm.translate import RenderSettings
 
     refs = references()
     mi = backend.activate(backend.choose("auto"), threads)
     scene = parse(SWING)
-    # (spp, resolution scale, max depth, denoise)
-    candidates = [(spp, 1.0, 6, dn) for spp in (4, 8, 16, 24, 32) for dn in (False, True)]
-    candidates += [(8, 1.0, 4, True), (16, 1.0, 4, False), (16, 1.0, 4, True)]
-    candidates += [(spp, 0.5, 4, dn) for spp in (4, 8) for dn in (False, True)]
-    candidates += [(spp, 0.25, 3, dn) for spp in (1, 2, 4) for dn in (False, True)]
+    # (spp, resolution scale, max depth, denoise: None or OIDN's model)
+    candidates = [(spp, 1.0, 6, dn) for spp in (4, 8, 12, 16, 24, 32) for dn in (None, "high", "fast")]
+    candidates += [(8, 1.0, 4, "fast"), (16, 1.0, 4, None)]
+    candidates += [(spp, 0.5, 4, dn) for spp in (4, 8) for dn in (None, "fast")]
+    candidates += [(spp, 0.25, 3, dn) for spp in (1, 2, 4) for dn in (None, "fast")]
     print(f"explore: swing at {SIZE}x{SIZE} x scale, {threads} render thread(s), per-frame seconds in process")
-    print(f"{'spp':>4} {'scale':>5} {'depth':>5} {'denoise':>7} {'s/frame':>8} {'FLIP':>7} {'PSNR':>6} {'flicker':>8}")
+    print(f"{'spp':>4} {'scale':>5} {'depth':>5} {'denoise':>7} {'s/frame':>8} {'FLIP':>7} {'PSNR':>6} {'flicker':>8}"
+          f"   (aux pass at min(spp, {AUX_SPP}) samples)")
     for spp, scale, depth, dn in candidates:
-        settings = RenderSettings(spp=spp, max_depth=depth, resolution_scale=scale, denoise=dn)
+        settings = RenderSettings(spp=spp, max_depth=depth, resolution_scale=scale, denoise=dn is not None,
+                                  denoise_quality=dn or "high")
         got, times = {}, []
         for f in REF_FRAMES:
             posed = pose(scene, f)
@@ -164,7 +177,7 @@ def explore(threads: int) -> None:
             got[f] = render_posed(posed, replace(settings, seed=frame_seed(SWING.stem, f)), mi).image[..., :3]
             times.append(time.perf_counter() - t)
         e = errors(got, refs)
-        print(f"{spp:4d} {scale:5.2f} {depth:5d} {str(dn):>7} {np.median(times):8.3f} {e['flip']:7.4f} "
+        print(f"{spp:4d} {scale:5.2f} {depth:5d} {dn or '-':>7} {np.median(times):8.3f} {e['flip']:7.4f} "
               f"{e['psnr']:6.2f} {e['flicker']:8.4f}", flush=True)
 
 

@@ -209,6 +209,8 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--max-depth", type=click.IntRange(1), default=None, help="Path length limit.")
 @click.option("--denoise/--no-denoise", default=None,
               help="Open Image Denoise with albedo and normal AOVs; raw and AOVs kept in the EXR.")
+@click.option("--denoise-quality", type=click.Choice(["fast", "balanced", "high"]), default=None,
+              help="OIDN's model (the presets use fast; high costs ~0.25 s more per 512x512 frame).")
 @click.option("--time-limit", type=click.FloatRange(0.0, min_open=True), default=None, metavar="SECONDS",
               help="Per frame: render passes of --spp samples until the time is spent (at least one).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Base seed (per-frame seeds derive from it).")
@@ -236,7 +238,7 @@ def _fmt(v) -> str:  # noqa: ANN001
 @_scene_options
 def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: str, spp: int | None,
            resolution: str | None, variant: str, max_depth: int | None, denoise: bool | None,
-           time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
+           denoise_quality: str | None, time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
            threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
@@ -263,10 +265,10 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         else:
             frames = parse_frames(frames_spec)
         preset = resolve_quality(quality, spp=spp, max_depth=max_depth, denoise=denoise,
-                                 resolution_given=resolution is not None)
+                                 denoise_quality=denoise_quality, resolution_given=resolution is not None)
         settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),
                                   compat=compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
-                                  time_limit=time_limit)
+                                  denoise_quality=preset.denoise_quality, time_limit=time_limit)
         if settings.denoise:
             from .denoise import check_available
 
@@ -395,8 +397,10 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
 @main.command()
 @click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
 @click.option("--frames", "frames_spec", default=None, help="Frames to re-denoise (default: every finished frame).")
+@click.option("--denoise-quality", type=click.Choice(["fast", "balanced", "high"]), default=None,
+              help="OIDN's model (default: the one each frame was denoised with).")
 @click.option("--no-movie", is_flag=True, help="Do not re-assemble the movie afterwards.")
-def denoise(out_dir: str, frames_spec: str | None, no_movie: bool) -> None:
+def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, no_movie: bool) -> None:
     """Denoise OUT_DIR's frames again from the raw, albedo and normal layers they keep."""
     from . import RenderError
     from .denoise import Denoiser, redenoise_exr
@@ -409,9 +413,13 @@ def denoise(out_dir: str, frames_spec: str | None, no_movie: bool) -> None:
         frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
         if not frames:
             raise RenderError(f"{out_dir}: no finished frames to denoise" + (f" in {frames_spec}" if frames_spec else ""))
-        with Denoiser() as denoiser:
+        denoisers: dict[str, Denoiser] = {}
+        try:
             for _, path in frames:
-                redenoise_exr(path, denoiser)
+                redenoise_exr(path, denoisers, denoise_quality)
+        finally:
+            for denoiser in denoisers.values():
+                denoiser.close()
         click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
         if not no_movie:
             _assemble(Path(out_dir), manifest, False)

@@ -41,10 +41,15 @@ def aux_integrator() -> dict[str, Any]:
     return {"type": "aov", "aovs": AOVS}
 
 
-def aux_spp(spp: int, variant: str) -> int:
-    """Samples for the aux pass: the colour's, except in scalar_rgb, where the aov integrator is
-    ~10x a path render and 4 samples cost only 0.1-0.2 dB of the denoised result (measured)."""
-    return min(spp, 4) if variant == "scalar_rgb" else spp
+AUX_SPP = 4
+
+
+def aux_spp(spp: int) -> int:
+    """Samples for the aux pass: at most AUX_SPP. The albedo and normal need only the edges'
+    coverage; 4 samples under an 8-spp colour changed nothing measurable (FLIP 0.0225 against
+    0.0224 at 512x512) and save 10 % of a final frame in llvm, and in scalar_rgb, where the aov
+    integrator costs ~10x a path render, most of the denoising's cost."""
+    return min(spp, AUX_SPP)
 
 
 def aux_layers(aovs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +61,16 @@ def aux_layers(aovs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if data.ndim != 3 or data.shape[2] != AUX_CHANNELS:
         raise RenderError(f"expected an (H, W, {AUX_CHANNELS}) albedo/normal render, got shape {data.shape}")
     return np.clip(data[..., 0:3], 0.0, 1.0), np.array(data[..., 3:6])
+
+
+def denoise_frame(denoiser: Denoiser, rgba: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The denoised copy of a render before its background (premultiplied RGBA): the colour is
+    denoised, the coverage kept, and pixels no camera ray hit stay exactly black (the network
+    leaves residues of up to ~1e-4 there, which the composited background would show)."""
+    out = np.array(rgba, dtype=np.float32)
+    out[..., :3] = denoiser.denoise(out[..., :3], albedo, normal)
+    out[out[..., 3] == 0.0, :3] = 0.0
+    return out
 
 
 def check_available() -> None:
@@ -205,9 +220,11 @@ class Denoiser:
             raise RenderError(f"Open Image Denoise failed while {what}: {message}")
 
 
-def redenoise_exr(path: str | Path, denoiser: Denoiser) -> None:
+def redenoise_exr(path: str | Path, denoisers: dict[str, Denoiser], quality: str | None = None) -> None:
     """Denoise a frame again from the raw, albedo and normal layers it keeps (after an OIDN
-    upgrade, say) and rewrite it atomically; everything else in the file stays as it was."""
+    upgrade, say) and rewrite it atomically; everything else in the file stays as it was.
+    `quality` defaults to the model the frame was denoised with; `denoisers` caches one
+    Denoiser per model across calls."""
     from . import versions
     from .compositing import composite_background
     from .exr import read_exr, write_exr
@@ -222,11 +239,14 @@ def redenoise_exr(path: str | Path, denoiser: Denoiser) -> None:
         background = tuple(float(c) for c in str(header["background"]).split())
     except (KeyError, ValueError):
         raise RenderError(f"{path}: no background colour in its header; render it again") from None
-    image = np.array(raw)
-    image[..., :3] = denoiser.denoise(raw[..., :3], albedo, normal)
+    quality = quality or str(header.get("denoise_quality", "high"))
+    if quality not in denoisers:
+        denoisers[quality] = Denoiser(quality=quality)
+    image = denoise_frame(denoisers[quality], raw, albedo, normal)
     composite_background(image, background)
     kept = {k: v for k, v in header.items() if isinstance(v, (int, float, str)) and k not in _EXR_OWN_ATTRIBUTES}
     kept["pyoidn_version"] = versions()["pyoidn"]
+    kept["denoise_quality"] = quality
     write_exr(path, image, kept, layers={"raw": raw, "albedo": albedo, "normal": normal})
 
 

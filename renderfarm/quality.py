@@ -1,16 +1,17 @@
 """Quality presets: one word that sets resolution scale, samples, path depth and denoising
 together (`--quality preview|draft|final`); any option given explicitly overrides its part.
 
-Chosen from `bench/quality.py --explore` (the swing at 512x512 against 1024-spp references; one
-render thread, as in a farm worker; bench/README.md has the tables):
+Chosen from `bench/quality.py` (the swing, 48 frames at 512x512 through the farm with two
+workers, against 1024-spp references; bench/README.md has the tables and the exploration):
 
-    preview  a quarter of the resolution, 4 spp, depth 3, no denoising: 0.015 s of render per
-             frame, a recognisable frame for checking framing and motion (denoising it cost
-             4x the time and won nothing at this size)
-    draft    half the resolution, 8 spp, depth 4, denoised: 0.25 s per frame and worker
-    final    full resolution, 8 spp, depth 6, denoised: FLIP 0.024 and flicker 0.0036 against
-             0.020 and 0.0083 for 16 spp undenoised, at 0.93 s per frame and worker (two
-             workers: under 0.5 s per frame, what POV-Ray needs for an antialiased frame)
+    preview  a quarter of the resolution, 4 spp, depth 3, no denoising: 0.029 s per frame, a
+             recognisable frame for checking framing and motion (denoising cost 2.5x the time
+             at this size and won nothing)
+    draft    half the resolution, 8 spp, depth 4, OIDN's fast model: 0.12 s per frame
+    final    full resolution, 8 spp, depth 6, fast model: 0.44 s per frame (POV-Ray needs about
+             0.5 s for an antialiased frame here), FLIP 0.025 and flicker 0.0043 where 16 spp
+             undenoised gives 0.020 and 0.0083 at 0.56 s per frame and worker; OIDN's high model
+             costs 0.22 s more per frame and worker for FLIP 0.002 less
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ class QualityPreset:
     spp: int
     max_depth: int
     denoise: bool
+    denoise_quality: str = "fast"
 
 
 PRESETS: dict[str, QualityPreset] = {
@@ -46,10 +48,12 @@ class ResolvedQuality:
     spp: int
     max_depth: int
     denoise: bool
+    denoise_quality: str
 
 
 def resolve_quality(preset: str | None = None, *, spp: int | None = None, max_depth: int | None = None,
-                    denoise: bool | None = None, resolution_given: bool = False) -> ResolvedQuality:
+                    denoise: bool | None = None, denoise_quality: str | None = None,
+                    resolution_given: bool = False) -> ResolvedQuality:
     """Combine a preset (default `final`) with explicitly given options: each given option
     replaces the preset's value; an explicit resolution replaces the preset's scale."""
     name = preset or DEFAULT_PRESET
@@ -58,4 +62,5 @@ def resolve_quality(preset: str | None = None, *, spp: int | None = None, max_de
     p = PRESETS[name]
     return ResolvedQuality(name, 1.0 if resolution_given else p.resolution_scale,
                            p.spp if spp is None else spp, p.max_depth if max_depth is None else max_depth,
-                           p.denoise if denoise is None else denoise)
+                           p.denoise if denoise is None else denoise,
+                           p.denoise_quality if denoise_quality is None else denoise_quality)

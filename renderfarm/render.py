@@ -15,7 +15,7 @@ from bsdl.pose import PosedScene, pose
 
 from . import RenderError, versions
 from .compositing import composite_background
-from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp
+from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp, denoise_frame
 from .exr import write_exr
 from .translate import RenderSettings, load, resample_rows, translate
 
@@ -114,7 +114,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
             colour.add(mi.render(scene, seed=seed, spp=spp_each))
             if settings.denoise:
                 aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed,
-                                  spp=aux_spp(spp_each, mi.variant())))
+                                  spp=aux_spp(spp_each)))
             del scene  # one loaded scene at a time unless the passes reuse them
         passes += 1
         elapsed = clock() - started
@@ -132,8 +132,8 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
         if resample is not None:
             aovs = resample_rows(aovs, resample[1])
         albedo, normal = aux_layers(aovs)
-        layers = {"raw": image.copy(), "albedo": albedo, "normal": normal}
-        image[..., :3] = (denoiser or _default_denoiser()).denoise(image[..., :3], albedo, normal)
+        layers = {"raw": image, "albedo": albedo, "normal": normal}
+        image = denoise_frame(denoiser or _default_denoiser(settings.denoise_quality), image, albedo, normal)
     composite_background(image, posed.camera.background)
     return RenderedFrame(image, layers, passes * samples * spp_each, passes)
 
@@ -148,14 +148,15 @@ def _aux_integrator(mi):  # noqa: ANN001, ANN202 - a loaded mitsuba integrator
     return _PER_PROCESS[key]
 
 
-def _default_denoiser() -> Denoiser:
-    """One denoiser per process, with as many threads as the renderer has: a farm worker renders
-    on one thread, and N workers' denoisers must not each claim every core."""
-    if "denoiser" not in _PER_PROCESS:
+def _default_denoiser(quality: str) -> Denoiser:
+    """One denoiser per process and quality, with as many threads as the renderer has: a farm
+    worker renders on one thread, and N workers' denoisers must not each claim every core."""
+    key = f"denoiser:{quality}"
+    if key not in _PER_PROCESS:
         import drjit as dr
 
-        _PER_PROCESS["denoiser"] = Denoiser(num_threads=max(1, dr.thread_count()))
-    return _PER_PROCESS["denoiser"]
+        _PER_PROCESS[key] = Denoiser(quality=quality, num_threads=max(1, dr.thread_count()))
+    return _PER_PROCESS[key]
 
 
 def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_dir: Path, mi, *,  # noqa: ANN001
@@ -183,6 +184,7 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     }
     if settings.denoise:
         metadata["pyoidn_version"] = installed["pyoidn"]
+        metadata["denoise_quality"] = settings.denoise_quality
     write_exr(path, rendered.image, metadata, layers=rendered.layers)
     return FrameResult(frame, path, seed, time.perf_counter() - started, posed.hash, rendered.spp,
                        settings.time_limit)

@@ -38,12 +38,14 @@ class RenderSettings:
     python_plugins: bool = True
     resolution_scale: float = 1.0  # of the camera's resolution, when no resolution is given
     denoise: bool = False  # Open Image Denoise with albedo and normal AOVs (renderfarm.denoise)
+    denoise_quality: str = "high"  # OIDN's "high", "balanced" or "fast" model
     time_limit: float | None = None  # seconds per frame: render passes of `spp` until it is spent
 
     def fingerprint(self) -> dict[str, Any]:
         return {"spp": self.spp, "max_depth": self.max_depth, "resolution": self.resolution, "seed": self.seed,
                 "quality": self.quality, "compat": self.compat, "python_plugins": self.python_plugins,
-                "resolution_scale": self.resolution_scale, "denoise": self.denoise, "time_limit": self.time_limit}
+                "resolution_scale": self.resolution_scale, "denoise": self.denoise,
+                "denoise_quality": self.denoise_quality if self.denoise else None, "time_limit": self.time_limit}
 
 
 def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int]:

@@ -40,16 +40,17 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_presets_resolve_to_the_documented_settings() -> None:
     assert DEFAULT_PRESET == "final"
-    expected = {"preview": (0.25, 4, 3, False), "draft": (0.5, 8, 4, True), "final": (1.0, 8, 6, True)}
+    expected = {"preview": (0.25, 4, 3, False, "fast"), "draft": (0.5, 8, 4, True, "fast"),
+                "final": (1.0, 8, 6, True, "fast")}
     for name, values in expected.items():
         q = resolve_quality(name)
-        assert (q.resolution_scale, q.spp, q.max_depth, q.denoise) == values
+        assert (q.resolution_scale, q.spp, q.max_depth, q.denoise, q.denoise_quality) == values
         assert (PRESETS[name].resolution_scale, PRESETS[name].spp) == values[:2]
     # Each explicit option replaces only its own part; an explicit resolution replaces the scale.
     q = resolve_quality("draft", spp=3)
     assert (q.resolution_scale, q.spp, q.max_depth, q.denoise) == (0.5, 3, 4, True)
-    q = resolve_quality("preview", max_depth=9, denoise=True, resolution_given=True)
-    assert (q.resolution_scale, q.spp, q.max_depth, q.denoise) == (1.0, 4, 9, True)
+    q = resolve_quality("preview", max_depth=9, denoise=True, denoise_quality="high", resolution_given=True)
+    assert (q.resolution_scale, q.spp, q.max_depth, q.denoise, q.denoise_quality) == (1.0, 4, 9, True, "high")
     assert resolve_quality(None) == resolve_quality("final")
     with pytest.raises(ValueError, match="unknown quality preset"):
         resolve_quality("ultra")
@@ -84,11 +85,11 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
     albedo, _ = read_exr(path, "albedo")
     normal, _ = read_exr(path, "normal")
     assert final.shape == raw.shape == (128, 160, 4) and albedo.shape == normal.shape == (128, 160, 3)
-    assert header["denoised"] == 1 and header["pyoidn_version"]
+    assert header["denoised"] == 1 and header["pyoidn_version"] and header["denoise_quality"] == "fast"
     assert np.array_equal(final[..., 3], raw[..., 3])  # coverage is kept, only the colour is denoised
     assert not np.array_equal(final[..., :3], raw[..., :3])
     assert np.all(albedo[0, 0] == 0) and np.all(raw[0, 0] == 0)  # the raw render has no background
-    assert np.allclose(final[0, 0], [0.2, 0.2, 0.3, 0.0], atol=1e-4)  # composited after denoising
+    assert np.array_equal(final[0, 0], np.float32([0.2, 0.2, 0.3, 0.0]))  # composited after denoising: exact
     covered = raw[..., 3] == 1.0
     assert np.all(normal[0, 0] == 0) and covered.sum() > 100
     assert np.median(np.linalg.norm(normal[covered], axis=1)) == pytest.approx(1.0, abs=1e-3)  # unit normals
@@ -100,7 +101,8 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
     raw_composited = raw[..., :3] + (1 - raw[..., 3:]) * np.array([0.2, 0.2, 0.3], dtype=np.float32)
     error_raw = np.abs(raw_composited - reference[..., :3]).mean()
     error_denoised = np.abs(final[..., :3] - reference[..., :3]).mean()
-    assert error_denoised < 0.9 * error_raw, (error_denoised, error_raw)  # measured 0.75
+    # Measured 0.92 with the fast model on this low-noise scene (test_denoise checks denoising itself).
+    assert error_denoised < 0.97 * error_raw, (error_denoised, error_raw)
     # Re-rendering the frame gives the same pixels as the first run (seeds and OIDN deterministic).
     r = cli(*args[:2], "1", *args[3:], "--force")
     assert r.returncode == 0, r.stderr
