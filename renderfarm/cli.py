@@ -13,6 +13,7 @@ import bsdl
 from bsdl.info import summarize
 
 from . import __version__, versions
+from .quality import DEFAULT_PRESET, PRESETS
 
 
 def _fail(err: bsdl.BSDLError) -> None:
@@ -200,8 +201,11 @@ def _fmt(v) -> str:  # noqa: ANN001
               "animation window at step 1; a static scene: frame 0).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it.")
-@click.option("--quality", type=click.Choice(["preview", "draft", "final"]), default="final", show_default=True,
-              help="Preset for resolution scale, spp, max depth and denoising (explicit options override).")
+@click.option("--quality", type=click.Choice(list(PRESETS)), default=DEFAULT_PRESET, show_default=True,
+              help="Preset for resolution scale, spp, max depth and denoising (explicit options override): "
+              + "; ".join(f"{p.name} x{p.resolution_scale:g} size, {p.spp} spp, depth {p.max_depth}, "
+                          + (f"denoised ({p.denoise_quality})" if p.denoise else "not denoised")
+                          for p in PRESETS.values()) + ".")
 @click.option("--spp", type=click.IntRange(1), default=None, help="Samples per pixel (per pass with --time-limit).")
 @click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
 @click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
