@@ -17,7 +17,7 @@ from . import RenderError, versions
 from .compositing import composite_background
 from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp, denoise_frame
 from .exr import write_exr
-from .translate import RenderSettings, load, resample_rows, translate
+from .translate import RenderSettings, TranslationMemo, load, resample_rows, translate
 
 
 def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
@@ -87,7 +87,7 @@ class _Accumulator:
 
 def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: int = 1,  # noqa: ANN001
                  shutter: float = 0.5, pose_at=None, denoiser: Denoiser | None = None,  # noqa: ANN001
-                 clock=time.perf_counter) -> RenderedFrame:  # noqa: ANN001
+                 clock=time.perf_counter, memo: TranslationMemo | None = None) -> RenderedFrame:  # noqa: ANN001
     """Path-trace a posed frame. With motion blur, K time samples across the shutter are averaged
     at the same total sample count; with a time limit, passes of that many samples (new seeds)
     are added while the next one is expected to fit; with denoising, the albedo and normal AOVs
@@ -105,7 +105,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                 scene = loaded[k]
             else:
                 sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
-                desc = translate(sub, replace(settings, spp=spp_each))
+                desc = translate(sub, replace(settings, spp=spp_each), memo)
                 resample = desc["sensor"].get("__resample__")
                 scene = load(desc, mi)
                 if settings.time_limit is not None:
@@ -170,8 +170,9 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     seed = frame_seed(Path(scene.path).stem, frame, base_seed)
     settings = replace(settings, seed=seed, python_plugins=variant != "scalar_rgb")
+    memo = cache.setdefault("translation-memo", TranslationMemo())
     rendered = render_posed(posed, settings, mi, motion_blur, shutter,
-                            lambda t: pose(scene, t, compat=settings.compat, cache=cache))
+                            lambda t: pose(scene, t, compat=settings.compat, cache=cache), memo=memo)
     path = out_dir / frame_filename(frame)
     installed = versions()
     metadata: dict[str, Any] = {

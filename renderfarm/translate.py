@@ -187,8 +187,50 @@ def _column_max(points: np.ndarray) -> np.ndarray:
     return np.array([points[:, i].max() for i in range(points.shape[1])])
 
 
-def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
-    """The scene description for one posed frame (see the module docstring)."""
+class TranslationMemo:
+    """The previous frame's merged geometry, reused for the material groups whose inputs (the same
+    tessellations under the same matrices) did not change: static scenery is merged once, not
+    every frame. translate() is a pure function of those inputs, so a hit gives exactly what a
+    fresh merge would. It keeps one frame's results, so memory stays bounded."""
+
+    def __init__(self) -> None:
+        self._previous: dict[Any, Any] = {}
+        self._current: dict[Any, Any] = {}
+
+    def get(self, key: Any, build: Any) -> Any:  # build: a zero-argument callable
+        value = self._previous.get(key)
+        if value is None:
+            value = build()
+        self._current[key] = value
+        return value
+
+    def advance(self) -> None:
+        """Start a frame: what the last one used becomes what this one may reuse."""
+        self._previous, self._current = self._current, {}
+
+
+def _merged(group_key: Any, meshes: list, memo: TranslationMemo | None) -> tuple[MeshData, np.ndarray, np.ndarray]:
+    """(merged mesh, lower, upper bounds) of a group's (mesh, matrix) list."""
+
+    def build() -> tuple[MeshData, np.ndarray, np.ndarray]:
+        mesh = merge(meshes)
+        if not len(mesh.positions):
+            return mesh, np.full(3, np.inf), np.full(3, -np.inf)
+        return mesh, _column_min(mesh.positions), _column_max(mesh.positions)
+
+    if memo is None:
+        return build()
+    # The key holds the tessellations themselves (identity; kept alive, so ids cannot be reused)
+    # and the matrices' bytes.
+    key = ("mesh", group_key, tuple(m for m, _ in meshes), b"".join(np.asarray(w).tobytes() for _, w in meshes))
+    return memo.get(key, build)
+
+
+def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None = None) -> dict[str, Any]:
+    """The scene description for one posed frame (see the module docstring). With a `memo`
+    kept across the frames of one scene, unchanged material groups are not merged again."""
+    if memo is not None:
+        memo.advance()
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     width, height = resolution_of(posed, settings)
@@ -229,20 +271,23 @@ def translate(posed: PosedScene, settings: RenderSettings) -> dict[str, Any]:
         if mesh is not None:
             group["meshes"].append((mesh, shape.to_world if local is None else shape.to_world @ local))
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for gi, group in enumerate(groups.values()):
+    for gi, (group_key, group) in enumerate(groups.items()):
         bsdf, emitter = materials.split_emitter(materials.bsdf_for(group["material"], background, ambient_rgb,
                                                                          python_plugins=settings.python_plugins))
         extra = {"emitter": emitter} if emitter else {}
         if group["meshes"]:
-            mesh: MeshData = merge(group["meshes"])
-            if len(mesh.positions):
-                lo, hi = np.minimum(lo, _column_min(mesh.positions)), np.maximum(hi, _column_max(mesh.positions))
+            mesh, mesh_lo, mesh_hi = _merged(group_key, group["meshes"], memo)
+            lo, hi = np.minimum(lo, mesh_lo), np.maximum(hi, mesh_hi)
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
                                   "normals": mesh.normals, "bsdf": bsdf, **extra}
         if group["spheres"]:
-            centers, scales, quats = _ellipsoids(np.array([s[0] for s in group["spheres"]], dtype=float),
-                                                 np.array([s[1] for s in group["spheres"]], dtype=float),
-                                                 np.array([s[2] for s in group["spheres"]]))
+            args = (np.array([s[0] for s in group["spheres"]], dtype=float),
+                    np.array([s[1] for s in group["spheres"]], dtype=float), np.array([s[2] for s in group["spheres"]]))
+            if memo is None:
+                centers, scales, quats = _ellipsoids(*args)
+            else:
+                centers, scales, quats = memo.get(("spheres", group_key, *(a.tobytes() for a in args)),
+                                                  lambda args=args: _ellipsoids(*args))
             if len(centers):
                 reach = scales.max(axis=1)[:, None]
                 lo, hi = np.minimum(lo, (centers - reach).min(axis=0)), np.maximum(hi, (centers + reach).max(axis=0))

@@ -267,3 +267,37 @@ sphere (.4, [1, 0, .6]) { matte { diffuse [1,1,1]; } }
     assert abs(cols.mean() + 0.5 - expect[0]) < 1.0 and abs(rows.mean() + 0.5 - expect[1]) < 1.0
     height, width = rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
     assert height > 1.5 * width  # tan(20)/tan(10) ~ 2x taller than wide
+
+
+@pytest.mark.parametrize("name", ["animation/swing.bsdl3", "molecules/benzen.bsdl3", "animation/action.bsdl3"])
+def test_a_translation_memo_gives_exactly_the_fresh_translation(name: str) -> None:
+    """Frames translated with a memo (reusing unchanged groups' merged geometry) equal fresh
+    translations array for array; static groups are reused (the same arrays), moving ones not."""
+    from renderfarm.translate import TranslationMemo, translate
+
+    path = CORPUS / name
+    if not path.exists():
+        pytest.skip("corpus not available")
+    scene = parse(path)
+    settings = RenderSettings(spp=4, resolution=(32, 32))
+    memo = TranslationMemo()
+    previous = None
+    reused = 0
+    for f in (0.0, 0.5, 1.0, 1.0, 7.25):
+        with_memo = translate(pose(scene, f), settings, memo)
+        fresh = translate(pose(scene, f), settings)
+        assert with_memo.keys() == fresh.keys()
+        for key, value in fresh.items():
+            if isinstance(value, dict) and ("positions" in value or "centers" in value):
+                arrays = ("positions", "faces", "normals") if "positions" in value else ("centers", "scales", "quaternions")
+                for a in arrays:
+                    assert np.array_equal(with_memo[key][a], value[a]), (f, key, a)
+                if previous is not None and key in previous:
+                    same = all(np.array_equal(previous[key][a], value[a]) for a in arrays)
+                    is_reused = np.shares_memory(with_memo[key][arrays[0]], previous[key][arrays[0]])
+                    assert is_reused == same, (f, key)  # reused exactly when unchanged
+                    reused += is_reused
+            elif key.startswith("light_"):
+                assert with_memo[key] == value
+        previous = with_memo
+    assert reused > 0  # frame 1.0 twice: everything is reused the second time
