@@ -1,9 +1,11 @@
 """Per-frame render time: our whole pipeline (pose, translate, load, render, EXR) against a plain
 Mitsuba script that loads and renders the same translated dict; llvm against scalar.
 
-    .venv/bin/python bench/render.py [--variant llvm_ad_rgb|scalar_rgb] [--frames 8] [--size 256] [--spp 16]
+    .venv/bin/python bench/render.py [--variant llvm_ad_rgb|scalar_rgb] [--threads 1] [--frames 8] [--size 256] [--spp 16]
 
-Without --variant it runs itself once per variant in a fresh process (one variant per process).
+--threads is drjit's render thread count: 1 is how farm workers render (one single-threaded worker
+per core, the default), 2 a single process using both cores. Without --variant it runs itself in
+a fresh process (one variant per process) for llvm with 1 and 2 threads and for scalar with 1.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ SCENES = [ROOT / "scenes" / "swing.bsdl3", ROOT.parent / "shared" / "corpus" / "
           ROOT.parent / "shared" / "corpus" / "molecules" / "benzen.bsdl3"]
 
 
-def run(variant: str, frames: int, size: int, spp: int) -> None:
+def run(variant: str, threads: int, frames: int, size: int, spp: int) -> None:
     from bsdl.parser import parse
     from bsdl.pose import pose
     from renderfarm import backend
@@ -32,7 +34,7 @@ def run(variant: str, frames: int, size: int, spp: int) -> None:
     from renderfarm.translate import RenderSettings, load, translate
 
     choice = backend.choose(variant)
-    mi = backend.activate(choice)
+    mi = backend.activate(choice, threads)
     settings = RenderSettings(spp=spp, resolution=(size, size), python_plugins=variant != "scalar_rgb")
     for path in SCENES:
         if not path.exists():
@@ -60,7 +62,7 @@ def run(variant: str, frames: int, size: int, spp: int) -> None:
                     fh.write(str(Path(tmp) / "plain.exr"))
                 writes.append(time.perf_counter() - t)
         o, p, w = statistics.median(ours), statistics.median(plain), statistics.median(writes)
-        print(f"{choice.variant:<12} {path.name:<16} ours {o:7.3f} s  plain render {p:7.3f} s  "
+        print(f"{choice.variant:<12} {threads} thr {path.name:<16} ours {o:7.3f} s  plain render {p:7.3f} s  "
               f"+ EXR write {p + w:7.3f} s  overhead vs render+write {100 * (o - p - w) / (p + w):+6.1f} %  "
               f"vs render alone {100 * (o - p) / p:+6.1f} %")
 
@@ -68,16 +70,17 @@ def run(variant: str, frames: int, size: int, spp: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--variant")
+    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--spp", type=int, default=16)
     args = ap.parse_args()
     if args.variant:
-        run(args.variant, args.frames, args.size, args.spp)
+        run(args.variant, args.threads, args.frames, args.size, args.spp)
         return
-    for variant in ("llvm_ad_rgb", "scalar_rgb"):
-        subprocess.run([sys.executable, __file__, "--variant", variant, "--frames", str(args.frames),
-                        "--size", str(args.size), "--spp", str(args.spp)], check=False)
+    for variant, threads in (("llvm_ad_rgb", 1), ("llvm_ad_rgb", 2), ("scalar_rgb", 1)):
+        subprocess.run([sys.executable, __file__, "--variant", variant, "--threads", str(threads), "--frames",
+                        str(args.frames), "--size", str(args.size), "--spp", str(args.spp)], check=False)
 
 
 if __name__ == "__main__":
