@@ -17,7 +17,8 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Future
+from concurrent.futures import FIRST_COMPLETED, Future
+from concurrent.futures import wait as futures_wait
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -71,6 +72,9 @@ class LocalExecutor:
         self.setup_error: str | None = None
         # Started on first use, so that prestart() can still fork (a fork needs a lone thread).
         self.thread = threading.Thread(target=self._loop, name="render-farm", daemon=True)
+        # Wakes the dispatcher from its wait on the workers when frames are submitted or the
+        # executor shuts down (instead of up to one wait timeout later).
+        self._wake_reader, self._wake_writer = mp.Pipe(duplex=False)
 
     # The interface.
 
@@ -81,6 +85,7 @@ class LocalExecutor:
                 raise RenderError("the executor is shut down")
             self.queue.append((task, future))
         self._start_dispatcher()
+        self._wake()
         return future
 
     def prestart(self, count: int) -> None:
@@ -102,12 +107,21 @@ class LocalExecutor:
                 while self.queue:
                     _, fut = self.queue.popleft()
                     fut.cancel()
+        self._wake()
         if self.thread.is_alive():
             self.thread.join(timeout=30)
         for w in self.workers:
             self._stop(w, kill=True)
+        self._wake_reader.close()
+        self._wake_writer.close()
 
     # The dispatcher thread.
+
+    def _wake(self) -> None:
+        try:
+            self._wake_writer.send_bytes(b"")
+        except OSError:  # pragma: no cover - closed during interpreter shutdown
+            pass
 
     def _start_dispatcher(self) -> None:
         if not self.thread.is_alive() and not self.thread.ident:
@@ -177,7 +191,10 @@ class LocalExecutor:
                 continue
             sentinels = {w.process.sentinel: w for w in self.workers}
             conns = {w.conn: w for w in self.workers}
-            ready = wait(list(conns) + list(sentinels), timeout=0.2)
+            ready = wait([*conns, *sentinels, self._wake_reader], timeout=0.2)
+            if self._wake_reader in ready:
+                while self._wake_reader.poll():
+                    self._wake_reader.recv_bytes()
             for obj in ready:
                 w = conns.get(obj) or sentinels.get(obj)
                 if w is None or w not in self.workers:
@@ -277,9 +294,9 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
     pending = {executor.submit(make_task(f)): f for f in todo}
     try:
         while pending:
-            done_now = [fut for fut in list(pending) if fut.done()]
+            # Wakes as soon as a frame finishes; otherwise ticks the progress display.
+            done_now, _ = futures_wait(list(pending), timeout=0.05, return_when=FIRST_COMPLETED)
             if not done_now:
-                time.sleep(0.05)
                 emit("tick", {"in_progress": executor.in_progress()})
                 continue
             for fut in done_now:
