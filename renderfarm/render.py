@@ -91,7 +91,8 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     """Path-trace a posed frame. With motion blur, K time samples across the shutter are averaged
     at the same total sample count; with a time limit, passes of that many samples (new seeds)
     are added while the next one is expected to fit; with denoising, the albedo and normal AOVs
-    are rendered over the same loaded scenes and the composited colour is denoised."""
+    are rendered over the same loaded scenes and the colour is denoised before the background
+    is composited. `memo` lets translation reuse unchanged geometry of the previous frame."""
     started = clock()
     samples = max(1, motion_blur)
     spp_each = settings.spp if samples == 1 else max(1, settings.spp // samples)
