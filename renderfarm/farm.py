@@ -319,6 +319,7 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
                     manifest.record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
                     emit("failed", {"frame": f, "error": str(exc)})
     finally:
+        manifest.close()  # the journal folded into manifest.json, also after Ctrl-C
         report.seconds = time.perf_counter() - started
     return report
 

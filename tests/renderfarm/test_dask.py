@@ -18,6 +18,7 @@ import pytest
 pytest.importorskip("distributed")
 
 from renderfarm.exr import read_exr  # noqa: E402
+from renderfarm.manifest import Manifest  # noqa: E402
 from renderfarm.render import frame_filename  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -131,12 +132,11 @@ def test_a_killed_dask_worker_costs_nothing(tmp_path: Path, cluster: dict) -> No
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
-            manifest = out / "manifest.json"
-            if manifest.exists() and json.loads(manifest.read_text())["frames"]:
+            if (out / "manifest.json").exists() and Manifest(out).frames:  # snapshot + journal
                 break
             time.sleep(0.02)
         os.killpg(victim.pid, signal.SIGKILL)  # the nanny and its worker process, mid-run
-        done_at_kill = len(json.loads((out / "manifest.json").read_text())["frames"])
+        done_at_kill = len(Manifest(out).frames)
         stdout, stderr = proc.communicate(timeout=240)
     finally:
         if proc.poll() is None:

@@ -89,9 +89,8 @@ def test_interrupted_run_resumes_with_the_missing_frames(tmp_path: Path) -> None
             "96x96", "--workers", "1", "--out", str(out), "--no-movie", "--quiet"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        manifest = out / "manifest.json"
-        if manifest.exists() and len(json.loads(manifest.read_text())["frames"]) >= 2:
+    while time.monotonic() < deadline:  # frames are recorded in the journal as they finish
+        if (out / "manifest.json").exists() and len(Manifest(out).frames) >= 2:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)

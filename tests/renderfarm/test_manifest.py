@@ -1,0 +1,46 @@
+"""The manifest: a snapshot plus an fsynced journal, replayed on load and compacted."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from renderfarm import manifest as manifest_module
+from renderfarm.manifest import JOURNAL_NAME, MANIFEST_NAME, FrameRecord, Manifest
+
+
+def record(i: int, fp: str = "f" * 24) -> FrameRecord:
+    return FrameRecord(float(i), f"frame_{i}.exr", fp, 1000 + i, 0.25, "done", spp=4)
+
+
+def test_records_survive_without_close_and_compact_into_the_snapshot(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(manifest_module, "COMPACT_EVERY", 5)
+    m = Manifest(tmp_path, "scene.bsdl3")
+    for i in range(7):
+        m.record(record(i))
+    # Five records were folded into the snapshot, two wait in the journal.
+    snapshot = json.loads((tmp_path / MANIFEST_NAME).read_text())
+    assert snapshot["scene"] == "scene.bsdl3" and len(snapshot["frames"]) == 5
+    assert len((tmp_path / JOURNAL_NAME).read_text().splitlines()) == 2
+    # A process that dies here (no close) loses nothing: a new reader replays the journal.
+    again = Manifest(tmp_path)
+    assert sorted(r.frame for r in again.frames.values()) == [float(i) for i in range(7)]
+    assert again.frames["frame_6.exr"].seed == 1006 and again.frames["frame_6.exr"].spp == 4
+    # Re-recording a frame replaces it; close folds everything into the snapshot.
+    m.record(record(3, fp="g" * 24))
+    m.close()
+    snapshot = json.loads((tmp_path / MANIFEST_NAME).read_text())
+    assert len(snapshot["frames"]) == 7 and snapshot["frames"]["frame_3.exr"]["fingerprint"] == "g" * 24
+    assert (tmp_path / JOURNAL_NAME).read_text() == ""
+
+
+def test_a_torn_journal_line_is_ignored(tmp_path: Path) -> None:
+    m = Manifest(tmp_path, "scene.bsdl3")
+    m.record(record(0))
+    m.record(record(1))
+    with open(tmp_path / JOURNAL_NAME, "a") as fh:  # power lost in the middle of the third append
+        fh.write('{"frame": 2.0, "file": "frame_2.exr", "finger')
+    again = Manifest(tmp_path)
+    assert sorted(again.frames) == ["frame_0.exr", "frame_1.exr"]
+    again.close()
+    assert sorted(json.loads((tmp_path / MANIFEST_NAME).read_text())["frames"]) == ["frame_0.exr", "frame_1.exr"]
