@@ -273,10 +273,6 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),
                                   compat=compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
                                   denoise_quality=preset.denoise_quality, time_limit=time_limit)
-        if settings.denoise:
-            from .denoise import check_available
-
-            check_available()
         choice = backend.choose(variant)
         if choice.warning:
             click.echo(f"warning: {choice.warning}", err=True)
@@ -307,6 +303,16 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
                              or manifest.frames[frame_filename(f)].status != "done")
             executor.prestart(min(count, unrecorded) if not force else count)
         fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
+        if settings.denoise:
+            # Checked here, while the workers start up (the import loads OIDN, ~0.1 s), and before
+            # any frame is handed out.
+            from .denoise import check_available
+
+            try:
+                check_available()
+            except RenderError:
+                executor.shutdown(cancel=True)
+                raise
 
         def task(f: float) -> FrameTask:
             return FrameTask(f, str(out.resolve()), settings, motion_blur, shutter, seed)

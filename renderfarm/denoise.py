@@ -74,12 +74,13 @@ def denoise_frame(denoiser: Denoiser, rgba: np.ndarray, albedo: np.ndarray, norm
 
 
 def check_available() -> None:
-    """Fail fast, before any worker starts, when denoising is asked for but pyoidn is missing."""
-    import importlib.util
-
-    if importlib.util.find_spec("pyoidn") is None:
+    """Fail fast, before any frame renders, when denoising is asked for but pyoidn is missing or
+    does not load (importing it loads the OIDN library)."""
+    try:
+        import pyoidn  # noqa: F401
+    except Exception as exc:  # noqa: BLE001 - missing, or a library that does not load
         raise RenderError("denoising needs Intel Open Image Denoise: install the pyoidn package "
-                          "(pip install pyoidn), or render with --no-denoise")
+                          f"(pip install pyoidn), or render with --no-denoise ({exc})") from None
 
 
 class Denoiser:

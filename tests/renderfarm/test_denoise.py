@@ -182,3 +182,22 @@ def test_denoiser_errors_are_render_errors(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyoidn", None)  # as if it were not installed
     with pytest.raises(RenderError, match="pip install pyoidn"):
         Denoiser().denoise(z, z, z)
+
+
+def test_a_render_that_needs_pyoidn_fails_before_any_frame_renders(tmp_path: Path) -> None:
+    """With pyoidn hidden (a module shadowing it that fails to import), `render-anim` asked to
+    denoise exits 2 with the fix before rendering anything; --no-denoise renders."""
+    import subprocess
+
+    shadow = tmp_path / "shadow"
+    shadow.mkdir()
+    (shadow / "pyoidn.py").write_text("raise ImportError('hidden by the test')\n")
+    env = {**__import__("os").environ, "PYTHONPATH": f"{shadow}:{Path(__file__).resolve().parents[2]}"}
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "renderfarm.cli", str(SWING), "--frames", "0", "--resolution", "16x16",
+            "--spp", "1", "--out", str(out), "--no-movie", "--quiet"]
+    r = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2 and "pip install pyoidn" in r.stderr and "Traceback" not in r.stderr
+    assert not list(out.glob("*.exr"))
+    r = subprocess.run([*args, "--no-denoise"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
