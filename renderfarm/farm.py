@@ -166,7 +166,7 @@ class LocalExecutor:
                         fut.set_exception(RenderError(f"a render worker failed to start: {self.setup_error}"))
                 active = [w for w in self.workers if not w.retiring]
                 wanted = min(self.size, len(self.queue) + sum(1 for w in active if w.tasks))
-                while len(active) < wanted and not self.setup_error:  # prestarted ones count too
+                while len(active) < wanted and not self.setup_error and not self.closed:  # prestarted count
                     self.workers.append(self._spawn())
                     active.append(self.workers[-1])
                 # Breadth first: every idle worker gets a frame before any gets a second one, and
@@ -254,8 +254,13 @@ class LocalExecutor:
             # Only the frame it was rendering is charged; prefetched ones go back to the front.
             (task, fut), *waiting = w.tasks
             with self.lock:
-                for item in reversed(waiting):
-                    self.queue.appendleft(item)
+                closed = self.closed
+                if not closed:
+                    for item in reversed(waiting):
+                        self.queue.appendleft(item)
+            if closed:  # shutting down: nothing is handed out any more
+                for _, waiting_future in waiting:
+                    waiting_future.set_exception(RenderError("the executor was shut down"))
             fut.set_exception(WorkerDied(f"worker {w.process.pid} died (exit code {code}) while rendering "
                                          f"frame {task.frame:g}"))
         elif not w.ready:
