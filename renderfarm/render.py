@@ -65,24 +65,27 @@ class RenderedFrame:
 
 
 class _Accumulator:
-    """Sums equally weighted renders; one render stays float32 untouched (bit-identical to a plain
-    render), several are summed in double precision."""
+    """The sample-weighted mean of renders (each the mean of `weight` samples per pixel). One
+    render stays float32 untouched (bit-identical to a plain render); several are summed in
+    double precision."""
 
     def __init__(self) -> None:
         self.total: np.ndarray | None = None
         self.count = 0
+        self.weight = 0
 
-    def add(self, image: Any) -> None:
+    def add(self, image: Any, weight: int) -> None:
         if self.count == 0:
-            self.total = np.array(image, dtype=np.float32)
+            self.total = np.array(image, dtype=np.float32)  # alone, its weight does not matter
         else:
-            if self.count == 1:
-                self.total = self.total.astype(np.float64)
-            self.total += np.asarray(image, dtype=np.float64)
+            if self.total.dtype != np.float64:
+                self.total = self.total.astype(np.float64) * self.weight
+            self.total += np.asarray(image, dtype=np.float64) * weight
         self.count += 1
+        self.weight += weight
 
     def mean(self) -> np.ndarray:
-        return self.total if self.count == 1 else (self.total / self.count).astype(np.float32)
+        return self.total if self.total.dtype == np.float32 else (self.total / self.weight).astype(np.float32)
 
 
 def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: int = 1,  # noqa: ANN001
@@ -95,7 +98,9 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     is composited. `memo` lets translation reuse unchanged geometry of the previous frame."""
     started = clock()
     samples = max(1, motion_blur)
-    spp_each = settings.spp if samples == 1 else max(1, settings.spp // samples)
+    # The frame's samples split over the time samples (the first ones take the remainder), so a
+    # blurred frame costs what a sharp one does; at least one sample per time sample.
+    spp_of = [max(1, settings.spp // samples + (k < settings.spp % samples)) for k in range(samples)]
     loaded: list[Any] = []  # with a time limit: per time sample, loaded once for all passes
     resample = None
     colour, aux = _Accumulator(), _Accumulator()
@@ -106,16 +111,16 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                 scene = loaded[k]
             else:
                 sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
-                desc = translate(sub, replace(settings, spp=spp_each), memo)
+                desc = translate(sub, replace(settings, spp=spp_of[k]), memo)
                 resample = desc["sensor"].get("__resample__")
                 scene = load(desc, mi)
                 if settings.time_limit is not None:
                     loaded.append(scene)
             seed = settings.seed + passes * samples + k
-            colour.add(mi.render(scene, seed=seed, spp=spp_each))
+            colour.add(mi.render(scene, seed=seed, spp=spp_of[k]), spp_of[k])
             if settings.denoise:
-                aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed,
-                                  spp=aux_spp(spp_each)))
+                aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed, spp=aux_spp(spp_of[k])),
+                        aux_spp(spp_of[k]))
             del scene  # one loaded scene at a time unless the passes reuse them
         passes += 1
         elapsed = clock() - started
@@ -136,7 +141,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
         layers = {"raw": image, "albedo": albedo, "normal": normal}
         image = denoise_frame(denoiser or _default_denoiser(settings.denoise_quality), image, albedo, normal)
     composite_background(image, posed.camera.background)
-    return RenderedFrame(image, layers, passes * samples * spp_each, passes)
+    return RenderedFrame(image, layers, passes * sum(spp_of), passes)
 
 
 _PER_PROCESS: dict[str, Any] = {}

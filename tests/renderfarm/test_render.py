@@ -244,7 +244,9 @@ move { action (0, 1) { direction ([4,0,0]); } sphere (.5, [-2,0,0]) { matte { di
                            motion_blur=8, shutter=0.5)
     a, _ = read_exr(sharp.path)
     b, header = read_exr(blurred.path)
-    assert header["motion_blur"] == 8
+    assert header["motion_blur"] == 8 and header["spp_taken"] == 32  # 8 time samples x 4 spp
+    odd = render_frame(scene, 0.5, RenderSettings(spp=10), tmp_path / "c", mi_, variant=variant, motion_blur=3)
+    assert read_exr(odd.path)[1]["spp_taken"] == 10 == odd.spp  # 4 + 3 + 3, the remainder first
     covered_a = (a[..., 3] > 0.02).sum()
     covered_b = (b[..., 3] > 0.02).sum()
     assert covered_b > 1.3 * covered_a
