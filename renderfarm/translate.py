@@ -76,12 +76,23 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
     film = {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"},
             "pixel_format": "rgba", "component_format": "float32"}
     sampler = {"type": "independent", "sample_count": settings.spp, "seed": settings.seed}
+    # --compat booga: the original's rays leave pixel x at (x - W/2 - 0.5) pixel steps from the
+    # view axis (perspective) or (x - W/2) (orthographic) instead of the symmetric (x + 0.5 - W/2),
+    # with y counted upwards: its image sits one (half a) pixel right and up of the symmetric one.
+    compat = settings.compat == "booga"
     if cam.type == "orthographic":
         half_w = math.tan(math.radians(h) / 2.0)
         half_h = math.tan(math.radians(v) / 2.0)
+        if compat:  # the view shifted by half a pixel step left and down
+            m[:3, 3] = eye - right * (half_w / width) - up * (half_h / height)
         # Mitsuba's orthographic view spans x in [-1, 1] and y in [-H/W, H/W] before scaling.
         m = m @ np.diag([half_w, half_h * width / height, 1.0, 1.0])
         return {"type": "orthographic", "to_world": m, "film": film, "sampler": sampler}
+    if compat:
+        # Fractions of the film: +x moves the picture left, +y up (measured on Mitsuba 3.9).
+        principal = {"principal_point_offset_x": -1.0 / width, "principal_point_offset_y": 1.0 / height}
+    else:
+        principal = {}
     if abs(v - derived_v) > 1e-6:
         # Two angles that distort: Mitsuba's perspective camera has square pixels only (it refuses
         # a scaled camera transform), so the film gets the height at which square pixels span v,
@@ -89,9 +100,9 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
         square_height = max(1, round(width * math.tan(math.radians(v) / 2) / math.tan(math.radians(h) / 2)))
         film["height"] = square_height
         return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
-                "near_clip": 1e-3, "far_clip": 1e7, "__resample__": (width, height)}
+                "near_clip": 1e-3, "far_clip": 1e7, "__resample__": (width, height), **principal}
     return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
-            "near_clip": 1e-3, "far_clip": 1e7}
+            "near_clip": 1e-3, "far_clip": 1e7, **principal}
 
 
 def point_light_intensity(luminance: float, color: tuple, position: np.ndarray,

@@ -303,3 +303,28 @@ def test_a_translation_memo_gives_exactly_the_fresh_translation(name: str) -> No
                 assert with_memo[key] == value
         previous = with_memo
     assert reused > 0  # frame 1.0 twice: everything is reused the second time
+
+
+@pytest.mark.parametrize("viewing, fov, shift", [("perspective", 30, 1.0), ("orthographic", 120, 0.5)])
+def test_compat_reproduces_the_originals_pixel_offset(mi, tmp_path: Path, viewing: str, fov: int, shift: float) -> None:
+    """BOOGA's rays leave pixel x at (x - W/2 - 0.5) steps (perspective) or (x - W/2) steps
+    (orthographic) from the axis, y counted upwards: with --compat booga the picture sits one
+    (half a) pixel right and up of the symmetric default one."""
+    mi_, variant = mi
+    path = tmp_path / "offset.bsdl3"
+    path.write_text(f"""using 3D;
+camera {{ {viewing} {{ eye [0,-10,0]; lookat [0,0,0]; fov {fov}; resolution (40, 30); }} }}
+pointLight (1, [1,1,1]) {{ position [0,-10,0]; }}
+sphere (.6, [.3, 0, .2]) {{ matte {{ diffuse [1,1,1]; }} }}
+""")
+    scene = parse(path)
+
+    def centroid(compat: str | None) -> np.ndarray:
+        result = render_frame(scene, 0.0, RenderSettings(spp=256, compat=compat), tmp_path / str(compat), mi_,
+                              variant=variant)
+        alpha = read_exr(result.path)[0][..., 3].astype(np.float64)
+        rows, cols = np.indices(alpha.shape)
+        return np.array([(alpha * cols).sum(), (alpha * rows).sum()]) / alpha.sum()
+
+    dx, drow = centroid("booga") - centroid(None)
+    assert dx == pytest.approx(shift, abs=0.05) and drow == pytest.approx(-shift, abs=0.05)  # right, up
