@@ -109,31 +109,42 @@ def test_interrupted_run_resumes_with_the_missing_frames(tmp_path: Path) -> None
     assert len(summary["rendered"]) == 40 - len(finished)
 
 
-def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
-    """SIGKILL the worker in the middle of a frame: that frame is retried on a fresh worker and
-    the run completes."""
+def run_in_process(tmp_path: Path, frames: list[float], settings: RenderSettings, workers: int,
+                   watch=None, **executor_options) -> tuple[farm.FarmReport, Path]:  # noqa: ANN001
+    """farm.run over a LocalExecutor of real worker processes, from this process; `watch(executor)`
+    returns the event callback (it may inspect or kill the executor's workers)."""
     scene_path = write_scene(tmp_path)
     scene = parse(scene_path)
     out = tmp_path / "out"
-    frames = [float(f) for f in range(6)]
     choice = backend.choose("auto")
-    setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1)
-    executor = farm.LocalExecutor(setup, 2)
-    settings = RenderSettings(spp=64, resolution=(64, 64))
+    setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1, scene=scene)
+    executor = farm.LocalExecutor(setup, workers, **executor_options)
+    try:
+        fps = farm.frame_fingerprints(scene, frames, {"spp": settings.spp}, 0, None)
+        report = farm.run(frames, fps, Manifest(out), executor, lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0),
+                          on_event=watch(executor) if watch else None)
+    finally:
+        executor.shutdown()
+    return report, out
+
+
+def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
+    """SIGKILL the worker in the middle of a frame: that frame is retried on a fresh worker and
+    the run completes."""
+    frames = [float(f) for f in range(6)]
     killed: list[int] = []
 
-    def on_event(kind: str, data: dict) -> None:
-        if kind == "tick" and not killed:
-            with executor.lock:
-                busy = [w for w in executor.workers if w.tasks]
-            if busy:
-                killed.append(busy[0].process.pid)
-                os.kill(busy[0].process.pid, signal.SIGKILL)
+    def watch(executor: farm.LocalExecutor):  # noqa: ANN202
+        def on_event(kind: str, data: dict) -> None:
+            if kind == "tick" and not killed:
+                with executor.lock:
+                    busy = [w for w in executor.workers if w.tasks]
+                if busy:
+                    killed.append(busy[0].process.pid)
+                    os.kill(busy[0].process.pid, signal.SIGKILL)
+        return on_event
 
-    fps = farm.frame_fingerprints(scene, frames, {"spp": 64}, 0, None)
-    report = farm.run(frames, fps, Manifest(out), executor,
-                      lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0), on_event=on_event)
-    executor.shutdown()
+    report, out = run_in_process(tmp_path, frames, RenderSettings(spp=64, resolution=(64, 64)), 2, watch)
     assert killed and report.retried >= 1
     assert not report.failed and sorted(report.rendered) == frames
     assert all((out / frame_filename(f)).exists() for f in frames)
@@ -142,28 +153,20 @@ def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
 def test_a_dead_worker_hands_back_its_prefetched_frames(tmp_path: Path) -> None:
     """One worker holds the frame it renders plus a prefetched one; killing it charges only the
     first (one retry), the prefetched frame is rendered by the replacement without a retry."""
-    scene_path = write_scene(tmp_path)
-    scene = parse(scene_path)
-    out = tmp_path / "out"
     frames = [float(f) for f in range(4)]
-    choice = backend.choose("auto")
-    setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1, scene=scene)
-    executor = farm.LocalExecutor(setup, 1, prefetch=1)
-    settings = RenderSettings(spp=64, resolution=(64, 64))
     held: list[list[float]] = []
 
-    def on_event(kind: str, data: dict) -> None:
-        if kind == "tick" and not held:
-            with executor.lock:
-                busy = [w for w in executor.workers if len(w.tasks) == 2]
-                if busy:
-                    held.append([t.frame for t, _ in busy[0].tasks])
-                    os.kill(busy[0].process.pid, signal.SIGKILL)
+    def watch(executor: farm.LocalExecutor):  # noqa: ANN202
+        def on_event(kind: str, data: dict) -> None:
+            if kind == "tick" and not held:
+                with executor.lock:
+                    busy = [w for w in executor.workers if len(w.tasks) == 2]
+                    if busy:
+                        held.append([t.frame for t, _ in busy[0].tasks])
+                        os.kill(busy[0].process.pid, signal.SIGKILL)
+        return on_event
 
-    fps = farm.frame_fingerprints(scene, frames, {"spp": 64}, 0, None)
-    report = farm.run(frames, fps, Manifest(out), executor,
-                      lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0), on_event=on_event)
-    executor.shutdown()
+    report, _ = run_in_process(tmp_path, frames, RenderSettings(spp=64, resolution=(64, 64)), 1, watch, prefetch=1)
     assert held and len(held[0]) == 2
     assert report.retried == 1 and not report.failed and sorted(report.rendered) == frames
 
@@ -171,19 +174,11 @@ def test_a_dead_worker_hands_back_its_prefetched_frames(tmp_path: Path) -> None:
 def test_workers_are_recycled_after_their_frame_count(tmp_path: Path) -> None:
     """--recycle-after 2 with one worker slot: five frames need three worker processes, none of
     which renders more than two (prefetching does not push a worker past its count)."""
-    scene_path = write_scene(tmp_path)
-    scene = parse(scene_path)
-    out = tmp_path / "out"
     frames = [float(f) for f in range(5)]
-    choice = backend.choose("auto")
-    setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1, scene=scene)
-    executor = farm.LocalExecutor(setup, 1, recycle_after=2)
     pids: list[int] = []
-    fps = farm.frame_fingerprints(scene, frames, {"spp": 4}, 0, None)
-    report = farm.run(frames, fps, Manifest(out), executor,
-                      lambda f: FrameTask(f, str(out), RenderSettings(spp=4, resolution=(16, 16)), 1, 0.5, 0),
-                      on_event=lambda kind, data: pids.append(data["pid"]) if kind == "frame" else None)
-    executor.shutdown()
+    report, _ = run_in_process(tmp_path, frames, RenderSettings(spp=4, resolution=(16, 16)), 1,
+                               lambda executor: lambda kind, data: pids.append(data["pid"]) if kind == "frame" else None,
+                               recycle_after=2)
     assert sorted(report.rendered) == frames
     assert sorted(pids.count(p) for p in set(pids)) == [1, 2, 2]
 
