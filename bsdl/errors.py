@@ -229,3 +229,12 @@ def display_path(path: str | Path) -> str:
     except (ValueError, OSError):
         return text
     return rel if len(rel) < len(text) else text
+
+
+def decode_source(data: bytes) -> str:
+    """Scene bytes as text: scenes from 1996 are often Latin-1 (German comments); UTF-8 first,
+    Latin-1 never fails."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")

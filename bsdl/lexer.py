@@ -14,7 +14,7 @@ from collections.abc import Iterator
 
 from lark.lexer import Lexer
 
-from .errors import BSDLSyntaxError, Diagnostics, Loc, read_source_line
+from .errors import BSDLSyntaxError, Diagnostics, Loc, decode_source, read_source_line
 
 KEYWORDS = {"define": "DEFINE", "const": "CONST", "namespace": "NAMESPACE", "verbatim": "VERBATIM", "using": "USING"}
 PUNCTUATION = {
@@ -229,12 +229,7 @@ class SourceMap:
         if file not in self._lines:
             try:
                 with open(file, "rb") as fh:
-                    data = fh.read()
-                try:
-                    text = data.decode("utf-8")
-                except UnicodeDecodeError:
-                    text = data.decode("latin-1")
-                self._lines[file] = text.split("\n")
+                    self._lines[file] = decode_source(fh.read()).split("\n")
             except OSError:
                 self._lines[file] = None
         lines = self._lines[file]
@@ -345,15 +340,13 @@ def tokenize(text: str, source_map: SourceMap, diagnostics: Diagnostics) -> Iter
 
 
 class BSDLLexer(Lexer):
-    """Adapter so lark's LALR parser pulls tokens from `tokenize`."""
+    """The lexer class lark needs to build its LALR tables. Parsing never goes through it: the
+    parser's own driver (parser._LALRDriver) feeds the tables with `tokenize` directly."""
 
     __future_interface__ = 1
 
     def __init__(self, lexer_conf) -> None:  # noqa: ANN001 - lark's signature
-        self.source_map: SourceMap | None = None
-        self.diagnostics: Diagnostics | None = None
+        pass
 
     def lex(self, lexer_state, parser_state) -> Iterator[Token]:  # noqa: ANN001
-        assert self.source_map is not None and self.diagnostics is not None
-        text = lexer_state.text
-        return tokenize(getattr(text, "text", text), self.source_map, self.diagnostics)
+        raise RuntimeError("BSDL scenes are tokenized by bsdl.lexer.tokenize and parsed by bsdl.parser.parse")

@@ -34,7 +34,6 @@ class UnexpectedToken(Exception):
         super().__init__(token.type)
         self.token = token
         self.accepts = accepts
-        self.expected = accepts
 
 
 class _LALRDriver:
@@ -127,7 +126,7 @@ class _ParserPool:
     def __init__(self) -> None:
         self.local = threading.local()
 
-    def get(self, depth: int) -> tuple[_LALRDriver, SceneBuilder, BSDLLexer]:
+    def get(self, depth: int) -> tuple[_LALRDriver, SceneBuilder]:
         pool = getattr(self.local, "pool", None)
         if pool is None:
             pool = self.local.pool = []
@@ -135,9 +134,7 @@ class _ParserPool:
             builder = SceneBuilder()
             parser = Lark(GRAMMAR.read_text(), parser="lalr", lexer=BSDLLexer, transformer=builder,
                           maybe_placeholders=False, propagate_positions=False)
-            lexer = parser.parser.lexer
-            lexer = getattr(lexer, "lexer", lexer)
-            pool.append((_LALRDriver(parser), builder, lexer))
+            pool.append((_LALRDriver(parser), builder))
         return pool[depth]
 
 
@@ -169,9 +166,8 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
     source = preprocess(scene_file, diagnostics, engine)
     source_map = SourceMap(scene_file)
     source_map.text = source.text
-    parser, builder, lexer = _POOL.get(len(proxy_stack))
+    parser, builder = _POOL.get(len(proxy_stack))
     builder.reset(source_map, diagnostics, scene_file, table, proxy_stack)
-    lexer.source_map, lexer.diagnostics = source_map, diagnostics
     try:
         objects = parser.parse(tokenize(source.text, source_map, diagnostics))
     except (UnexpectedToken, UnexpectedInput) as exc:
@@ -192,7 +188,7 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
 def _syntax_error(exc: Exception, source_map: SourceMap, text: str) -> BSDLError:
     if isinstance(exc, UnexpectedToken):
         token = exc.token
-        expected = sorted({TERMINAL_NAMES.get(t, t) for t in (exc.accepts or exc.expected)})
+        expected = sorted({TERMINAL_NAMES.get(t, t) for t in exc.accepts})
         if token.type == "$END":
             loc = source_map.locate(max(1, text.count("\n")), 1)
             return BSDLSyntaxError("unexpected end of input (a block or specifier is not finished)", loc,

@@ -588,8 +588,8 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
             continue
         for child in reversed(poser.children(node)):
             stack.append((child, world, material, here, depth + 1))
-    for what, count in unsupported.items():
-        poser.warn(f"{count} {what} node(s) are parsed but not turned into geometry yet; they are not rendered")
+    for warning in _unsupported_warnings(unsupported):
+        poser.warn(warning)
     return PosedScene(float(frame), camera, tuple(lights), [tuple(shapes)], tuple(poser.warnings), compat)
 
 
@@ -762,8 +762,8 @@ def to_json(posed: PosedScene) -> dict[str, Any]:
                "position": None if lt.position is None else lt.position.tolist(), "to_world": _mat(lt.to_world)}
               for lt in posed.lights]
     shapes = [{"type": s.type, "path": s.path, "params": shape_params(s.node), "to_world": _mat(s.to_world),
-               "bbox": {"min": s.bbox_min.tolist(), "max": s.bbox_max.tolist()}, "material": material_record(s.material)}
-              for s in posed.shapes]
+               "bbox": {"min": lo.tolist(), "max": hi.tolist()}, "material": material_record(s.material)}
+              for s in posed.shapes for lo, hi in (s.bbox,)]  # one box transform per shape
     out = {"frame": posed.frame, "camera": camera, "lights": lights, "shapes": shapes}
     if posed._hash:
         out["hash"] = posed._hash[0]

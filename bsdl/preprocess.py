@@ -18,7 +18,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import BSDLFileNotFound, BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc
+from .errors import (BSDLFileNotFound, BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc,
+                     decode_source)
 
 # Macro bombs (#define x2 x1 x1 ...) expand exponentially; refuse output beyond this size.
 MAX_OUTPUT_BYTES = 512 * 1024 * 1024
@@ -72,12 +73,6 @@ def _size_text(size: int) -> str:
     return f"{size >> 20} MiB" if size >= 1 << 20 else f"{size} bytes"
 
 
-def _decode(data: bytes) -> str:
-    # Scenes from 1996 are often Latin-1 (German comments); UTF-8 first, Latin-1 never fails.
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        return data.decode("latin-1")
 
 
 def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:
@@ -105,7 +100,7 @@ def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> Preprocesse
                 proc.kill()
                 proc.wait()
         err.seek(0)
-        stderr = _decode(err.read())
+        stderr = decode_source(err.read())
     first_error: BSDLPreprocessError | None = None
     for line in stderr.splitlines():
         m = _DIAG.match(line)
@@ -121,7 +116,7 @@ def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> Preprocesse
         raise first_error
     if proc.returncode != 0:
         raise BSDLPreprocessError(f"cpp failed (exit {proc.returncode}): {stderr.strip()[:500]}", Loc(scene_file, 0, 0))
-    return PreprocessedSource(_decode(b"".join(chunks)), scene_file, search, "cpp")
+    return PreprocessedSource(decode_source(b"".join(chunks)), scene_file, search, "cpp")
 
 
 def _classify_cpp_error(msg: str, loc: Loc, search: tuple[str, ...]) -> BSDLPreprocessError:
@@ -222,7 +217,7 @@ class _Pcpp:
 
     def run(self) -> str:
         with open(self.scene_file, "rb") as fh:
-            text = _decode(fh.read())
+            text = decode_source(fh.read())
         try:
             self.pp.parse(text, self.scene_file)
             out = io.StringIO()

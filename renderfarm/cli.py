@@ -249,6 +249,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
     from pathlib import Path
 
     from bsdl.info import animation_window
+    from bsdl.pose import pose
 
     from . import RenderError, backend, farm
     from .frames import parse_frames
@@ -256,7 +257,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
     from .progress import Progress
     from .quality import resolve_quality
     from .render import frame_filename
-    from .translate import RenderSettings
+    from .translate import RenderSettings, fallback_warnings
     from .worker import FrameTask, WorkerSetup
 
     parsed = _parse(scene, strict, preprocessor)  # fail fast, before any worker starts
@@ -279,9 +280,8 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
         manifest = Manifest(out, str(Path(scene).resolve()))
         farm.cleanup_partial_files(out)
-        fp_settings = {**settings.fingerprint(), "variant": choice.variant, "motion_blur": motion_blur,
-                       "shutter": shutter if motion_blur > 1 else None, "versions": versions(),
-                       "python_plugins": choice.variant != "scalar_rgb"}
+        run_fp = {"variant": choice.variant, "motion_blur": motion_blur,
+                  "shutter": shutter if motion_blur > 1 else None, "versions": versions()}
         count = workers or farm.default_workers()
         setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads,
                             scene=parsed)
@@ -302,7 +302,10 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             unrecorded = sum(1 for f in frames if frame_filename(f) not in manifest.frames
                              or manifest.frames[frame_filename(f)].status != "done")
             executor.prestart(min(count, unrecorded) if not force else count)
-        fingerprints = farm.frame_fingerprints(parsed, frames, fp_settings, seed, compat)
+        fingerprints = farm.frame_fingerprints(parsed, frames, settings, choice.variant, seed, run_fp)
+        if not log_json:
+            for warning in fallback_warnings(pose(parsed, frames[0], compat=compat)):
+                click.echo(f"warning: {warning}", err=True)
         if settings.denoise:
             # Checked here, while the workers start up (the import loads OIDN, ~0.1 s), and before
             # any frame is handed out.

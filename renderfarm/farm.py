@@ -26,7 +26,8 @@ from typing import Any
 
 from . import RenderError
 from .manifest import FrameRecord, Manifest, fingerprint
-from .render import frame_filename, frame_seed
+from .render import frame_filename, frame_settings
+from .translate import RenderSettings
 from .worker import FrameTask, WorkerSetup, serve
 
 
@@ -350,16 +351,16 @@ def cleanup_partial_files(folder: Path) -> int:
     return count
 
 
-def frame_fingerprints(scene, frames: list[float], settings_fp: dict[str, Any], base_seed: int,  # noqa: ANN001
-                       compat: str | None) -> dict[float, str]:
-    """Each frame's fingerprint: its posed-scene hash (cheap with the pose plan), the render
-    settings and versions, and its seed."""
+def frame_fingerprints(scene, frames: list[float], settings: RenderSettings, variant: str, base_seed: int,  # noqa: ANN001
+                       run: dict[str, Any]) -> dict[float, str]:
+    """Each frame's fingerprint: its posed-scene hash (cheap with the pose plan), the settings it
+    renders with (render.frame_settings: its seed, the variant's BSDFs) and what else the run
+    fixes (`run`: variant, motion blur, versions)."""
     from bsdl.pose import pose
 
     cache: dict = {}
     out = {}
-    stem = Path(scene.path).stem
     for f in frames:
-        posed = pose(scene, f, compat=compat, cache=cache)
-        out[f] = fingerprint(posed.hash, {**settings_fp, "seed": frame_seed(stem, f, base_seed)})
+        posed = pose(scene, f, compat=settings.compat, cache=cache)
+        out[f] = fingerprint(posed.hash, {**frame_settings(scene, f, settings, variant, base_seed).fingerprint(), **run})
     return out

@@ -165,6 +165,14 @@ def _default_denoiser(quality: str) -> Denoiser:
     return _PER_PROCESS[key]
 
 
+def frame_settings(scene: bsdl.Scene, frame: float, settings: RenderSettings, variant: str,
+                   base_seed: int = 0) -> RenderSettings:
+    """The settings one frame renders with: its own seed and the variant's choice of BSDFs.
+    render_frame and the farm's fingerprints both derive them here, so they cannot drift apart."""
+    return replace(settings, seed=frame_seed(Path(scene.path).stem, frame, base_seed),
+                   python_plugins=variant != "scalar_rgb")
+
+
 def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_dir: Path, mi, *,  # noqa: ANN001
                  variant: str, cache: dict | None = None, motion_blur: int = 1, shutter: float = 0.5,
                  base_seed: int = 0) -> FrameResult:
@@ -174,8 +182,8 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     posed = pose(scene, frame, compat=settings.compat, cache=cache)
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
-    seed = frame_seed(Path(scene.path).stem, frame, base_seed)
-    settings = replace(settings, seed=seed, python_plugins=variant != "scalar_rgb")
+    settings = frame_settings(scene, frame, settings, variant, base_seed)
+    seed = settings.seed
     memo = cache.setdefault("translation-memo", TranslationMemo())
     rendered = render_posed(posed, settings, mi, motion_blur, shutter,
                             lambda t: pose(scene, t, compat=settings.compat, cache=cache), memo=memo)

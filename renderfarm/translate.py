@@ -60,8 +60,7 @@ def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int
     return max(1, round(width * settings.resolution_scale)), max(1, round(height * settings.resolution_scale))
 
 
-def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings,
-            warnings: list[str]) -> dict[str, Any]:
+def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings) -> dict[str, Any]:
     """BOOGA's view (reference 8): horizontal fov h; the vertical one derived for square pixels
     unless two values are given; orthographic width 2 tan(h/2) world units at any distance."""
     h, v = cam.fov_deg
@@ -245,13 +244,12 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
     if posed.camera is None:
         raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
     width, height = resolution_of(posed, settings)
-    warnings: list[str] = []
     desc: dict[str, Any] = {
         "type": "scene",
         # No hide_emitters and no environment: BOOGA's background is only what missing camera
         # rays show, composited over the alpha afterwards (materials' contract).
         "integrator": {"type": "path", "max_depth": settings.max_depth},
-        "sensor": _sensor(posed.camera, width, height, settings, warnings),
+        "sensor": _sensor(posed.camera, width, height, settings),
     }
     ambient = [(light.luminance, light.color) for light in posed.lights if light.type == "ambient"]
     # BOOGA's ambient term Ka*A is per material (unlit, unoccluded): the materials turn it into
@@ -310,17 +308,29 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
                     desc[f"spheres_{gi}_{part}"] = {"type": "ellipsoids", "extent": 1.0, "centers": centers[sl],
                                                     "scales": scales[sl], "quaternions": quats[sl], "bsdf": bsdf,
                                                     **extra}
-        reason = materials.fallback_reason(group["material"])
-        if reason:
-            warnings.append(reason)
     bounds = (lo, hi) if np.all(np.isfinite(lo)) else None
     for i, light in enumerate(posed.lights):
         if light.type == "point":
             desc[f"light_{i}"] = {"type": "point", "position": light.position.tolist(),
                                   "intensity": {"type": "rgb", "value": point_light_intensity(
                                       light.luminance, light.color, light.position, bounds)}}
-    desc["__warnings__"] = warnings
     return desc
+
+
+def fallback_warnings(posed: PosedScene) -> list[str]:
+    """What the materials of a posed frame render only approximately (shader programs, missing
+    images), each reason once: said once per run by the CLI, not per frame."""
+    reasons: dict[str, None] = {}
+    seen: set[tuple[int, ...]] = set()
+    for shape in posed.shapes:
+        pm = shape.material
+        if pm is None or (key := tuple(map(id, pm.materials))) in seen:
+            continue
+        seen.add(key)
+        reason = materials.fallback_reason(pm)
+        if reason:
+            reasons[reason] = None
+    return list(reasons)
 
 
 def resample_rows(image: np.ndarray, height: int) -> np.ndarray:

@@ -120,7 +120,7 @@ def run_in_process(tmp_path: Path, frames: list[float], settings: RenderSettings
     setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1, scene=scene)
     executor = farm.LocalExecutor(setup, workers, **executor_options)
     try:
-        fps = farm.frame_fingerprints(scene, frames, {"spp": settings.spp}, 0, None)
+        fps = farm.frame_fingerprints(scene, frames, settings, choice.variant, 0, {})
         report = farm.run(frames, fps, Manifest(out), executor, lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0),
                           on_event=watch(executor) if watch else None)
     finally:
@@ -238,3 +238,14 @@ def test_corpus_animation_end_to_end_with_movie(tmp_path: Path) -> None:
     r = cli(str(corpus), "--frames", "2:3:0.5", "--resolution", "48x32", "--spp", "4", "--out", str(out), "--force")
     assert r.returncode == 0 and "2 rendered" in r.stdout + r.stderr
     assert probe_movie(movie)[0] == 12 and movie.stat().st_mtime_ns != before
+
+
+def test_a_fallback_material_is_warned_once_per_run(tmp_path: Path) -> None:
+    """Objects whose material renders only approximately (a shader program) are said on stderr
+    once per run, not per frame and not silently."""
+    scene = tmp_path / "shaded.bsdl3"
+    scene.write_text(SCENE.replace("matte { diffuse [.8,.2,.2]; }", 'shader "marble.bsl";'))
+    r = cli(str(scene), "--frames", "0:3", "--spp", "1", "--resolution", "16x16", "--out", str(tmp_path / "out"),
+            "--no-movie", "--quiet", "--no-denoise")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("shader programs are not supported yet") == 1 and "Traceback" not in r.stderr
