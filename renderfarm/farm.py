@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import queue
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future
-from concurrent.futures import wait as futures_wait
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -51,7 +51,6 @@ class _Worker:
     done: int = 0
     rss: int = 0
     rss_ready: int = 0  # after start-up: growth beyond it is what recycling watches
-    started: float = 0.0
 
 
 class LocalExecutor:
@@ -142,7 +141,7 @@ class LocalExecutor:
         process = ctx.Process(target=serve, args=(child, self.setup), daemon=True)
         process.start()
         child.close()
-        return _Worker(process, parent, started=time.monotonic())
+        return _Worker(process, parent)
 
     def _stop(self, w: _Worker, kill: bool = False) -> None:
         try:
@@ -177,7 +176,7 @@ class LocalExecutor:
                     if depth > 1 and len(self.queue) < len(active):
                         break
                     for w in active:
-                        if w.ready and len(w.tasks) < depth and self.queue and not self._recycle_due(w, 1):
+                        if w.ready and len(w.tasks) < depth and self.queue and not self._full(w):
                             task, fut = self.queue.popleft()
                             # A prefetched frame handed back by a dead worker is already running.
                             if not fut.running() and not fut.set_running_or_notify_cancel():
@@ -187,9 +186,6 @@ class LocalExecutor:
                                 w.conn.send(task)
                             except (OSError, BrokenPipeError):
                                 pass  # the death is noticed below
-            if not self.workers:
-                time.sleep(0.05)
-                continue
             sentinels = {w.process.sentinel: w for w in self.workers}
             conns = {w.conn: w for w in self.workers}
             ready = wait([*conns, *sentinels, self._wake_reader], timeout=0.2)
@@ -232,10 +228,10 @@ class LocalExecutor:
         if w.retiring and not w.tasks:
             self._retire(w)  # a fresh worker replaces it on demand
 
-    def _recycle_due(self, w: _Worker, extra: int = 0) -> bool:
-        """Whether `w` should take no more frames: it has rendered (or holds) `recycle_after`
-        frames, or its memory grew past the limit since start-up."""
-        return w.retiring or w.done + len(w.tasks) + extra > self.recycle_after or self._grown(w)
+    def _full(self, w: _Worker) -> bool:
+        """Whether `w` may take no further frame: what it rendered and holds reaches
+        `recycle_after`, or its memory grew past the limit since start-up."""
+        return w.done + len(w.tasks) >= self.recycle_after or self._grown(w)
 
     def _grown(self, w: _Worker) -> bool:
         return bool(self.recycle_growth and w.rss - w.rss_ready > self.recycle_growth)
@@ -297,14 +293,27 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
             todo.append(f)
     emit("plan", {"total": len(frames), "todo": len(todo), "skipped": len(report.skipped)})
     attempts: dict[float, int] = {}
-    pending = {executor.submit(make_task(f)): f for f in todo}
+    pending: dict[Future, float] = {}
+    # Finished futures arrive here from their done callbacks: waiting costs nothing per pending
+    # frame (concurrent.futures.wait re-arms a waiter on every pending future, 9 ms at 10,000).
+    finished: queue.SimpleQueue[Future] = queue.SimpleQueue()
+
+    def submit(f: float) -> None:
+        fut = executor.submit(make_task(f))
+        pending[fut] = f
+        fut.add_done_callback(finished.put)
+
+    for f in todo:
+        submit(f)
     try:
         while pending:
-            # Wakes as soon as a frame finishes; otherwise ticks the progress display.
-            done_now, _ = futures_wait(list(pending), timeout=0.05, return_when=FIRST_COMPLETED)
-            if not done_now:
+            try:  # wakes as soon as a frame finishes; otherwise ticks the progress display
+                done_now = [finished.get(timeout=0.05)]
+            except queue.Empty:
                 emit("tick", {"in_progress": executor.in_progress()})
                 continue
+            while not finished.empty():
+                done_now.append(finished.get_nowait())
             for fut in done_now:
                 f = pending.pop(fut)
                 exc = fut.exception()
@@ -319,7 +328,7 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
                     attempts[f] = attempts.get(f, 0) + 1
                     report.retried += 1
                     emit("retry", {"frame": f, "error": str(exc), "attempt": attempts[f]})
-                    pending[executor.submit(make_task(f))] = f
+                    submit(f)
                 else:
                     report.failed[f] = str(exc)
                     manifest.record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))

@@ -31,7 +31,6 @@ class Progress:
             return
         if kind == "plan":
             self.done = data["skipped"]
-            self.todo = data["todo"]
             if data["skipped"] and not self.quiet:
                 self._line(f"{data['skipped']} of {data['total']} frames are current and skipped")
         elif kind == "frame":
