@@ -34,7 +34,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from . import RenderError, versions
 from .atomic import atomic_path
 from .farm import FrameFailed
-from .worker import FrameTask, WorkerSetup, rss_bytes
+from .worker import FrameTask, WorkerSetup, render_task_frame, rss_bytes
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
 _SCENES: dict[str, tuple[Any, dict]] = {}
@@ -99,18 +99,12 @@ class SceneOnWorker(WorkerPlugin):
 
 def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bool) -> tuple[dict, bytes | None]:
     """One frame on a Dask worker: (the record, the EXR bytes or None with shared output)."""
-    from .render import render_frame
-
-    crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")  # the same test hook as worker.serve
-    if crash_frame is not None and float(crash_frame) == task.frame:
-        os.kill(os.getpid(), 9)
     mi = _mitsuba(setup)
     scene, cache = _scene(key)
     tmp = None if shared_output else tempfile.mkdtemp(prefix="render-anim-")
     try:
         out_dir = Path(task.out_dir) if shared_output else Path(tmp)
-        result = render_frame(scene, task.frame, task.settings, out_dir, mi, variant=setup.variant, cache=cache,
-                              motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
+        result = render_task_frame(scene, task, out_dir, mi, setup.variant, cache)
         data = None if shared_output else result.path.read_bytes()
     finally:
         if tmp is not None:

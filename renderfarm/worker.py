@@ -45,13 +45,25 @@ def rss_bytes() -> int:
         return 0
 
 
+def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, variant: str, cache: dict) -> Any:
+    """Render one FrameTask (local and Dask workers alike), returning render.FrameResult. The test
+    hook RENDER_ANIM_TEST_CRASH_FRAME kills the process when it meets that frame (a stand-in for
+    a frame that crashes Mitsuba every time)."""
+    from .render import render_frame
+
+    crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")
+    if crash_frame is not None and float(crash_frame) == task.frame:
+        os.kill(os.getpid(), 9)
+    return render_frame(scene, task.frame, task.settings, out_dir, mi, variant=variant, cache=cache,
+                        motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
+
+
 def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
     """The worker's main loop: one message in (a FrameTask or None to stop), one message out."""
     try:
         from bsdl.parser import parse
 
         from . import backend
-        from .render import render_frame
 
         choice = backend.Choice(setup.variant, "chosen by the farm", setup.llvm_path)
         mi = backend.activate(choice, setup.threads)
@@ -61,17 +73,12 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
     except BaseException as exc:  # noqa: BLE001 - report any set-up failure to the parent
         conn.send(("setup-error", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
         return
-    crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")  # test hook: a frame that kills its worker
     while True:
         task = conn.recv()
         if task is None:
             return
-        if crash_frame is not None and float(crash_frame) == task.frame:
-            os.kill(os.getpid(), 9)
         try:
-            result = render_frame(scene, task.frame, task.settings, Path(task.out_dir), mi, variant=setup.variant,
-                                  cache=cache, motion_blur=task.motion_blur, shutter=task.shutter,
-                                  base_seed=task.base_seed)
+            result = render_task_frame(scene, task, Path(task.out_dir), mi, setup.variant, cache)
             rss = rss_bytes()
             conn.send(("done", result.record(os.getpid(), rss), rss))
         except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
