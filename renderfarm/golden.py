@@ -234,12 +234,6 @@ class GoldenSettings:
     denoise: bool = False
 
 
-def _stem(frame: float) -> str:
-    from .render import frame_filename
-
-    return frame_filename(frame)[: -len(".exr")]
-
-
 def load_golden(golden_dir: Path) -> dict[str, Any]:
     path = Path(golden_dir) / GOLDEN_JSON
     try:
@@ -251,10 +245,6 @@ def load_golden(golden_dir: Path) -> dict[str, Any]:
     if meta.get("format") != FORMAT:
         raise RenderError(f"{path}: golden format {meta.get('format')!r}, this render-anim reads {FORMAT}")
     return meta
-
-
-def _versions() -> dict[str, str]:
-    return versions()
 
 
 # ---------------------------------------------------------------- the check
@@ -309,14 +299,15 @@ class CheckResult:
         return "\n".join(lines)
 
 
-def _render(scene, frame: float, gs: GoldenSettings, out_dir: Path, mi, variant: str) -> np.ndarray:  # noqa: ANN001
+def _render(scene, frame: float, gs: GoldenSettings, out_dir: Path, mi, variant: str,  # noqa: ANN001
+            cache: dict) -> np.ndarray:
     from .exr import read_exr
     from .render import render_frame
     from .translate import RenderSettings
 
     settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat,
                               denoise=gs.denoise)
-    result = render_frame(scene, frame, settings, out_dir, mi, variant=variant, base_seed=gs.base_seed)
+    result = render_frame(scene, frame, settings, out_dir, mi, variant=variant, cache=cache, base_seed=gs.base_seed)
     image, _ = read_exr(result.path, "raw" if gs.denoise else None)
     return image
 
@@ -343,6 +334,8 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
 
     import bsdl
 
+    from .render import frame_stem
+
     golden_dir = Path(golden_dir)
     result = CheckResult(str(scene_path), str(golden_dir), "error")
     try:
@@ -361,7 +354,7 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
         cache: dict = {}
         for f in frames:
             fc = FrameCheck(f)
-            stored = json.loads((golden_dir / f"{_stem(f)}.json").read_text())
+            stored = json.loads((golden_dir / f"{frame_stem(f)}.json").read_text())
             fc.snapshot_diffs = compare_snapshots(stored, snapshot(scene, f, compat=gs.compat, cache=cache))
             result.frames.append(fc)
         if pixels and meta.get("pixels", True):
@@ -376,16 +369,16 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
                 for fc in result.frames:
                     fc.pixels_skipped = why
             else:
-                if meta.get("versions") != _versions():
+                if meta.get("versions") != versions():
                     result.messages.append(f"note: golden made with {meta.get('versions')}, this run has "
-                                           f"{_versions()}; comparing pixels anyway (same variant)")
+                                           f"{versions()}; comparing pixels anyway (same variant)")
                 tol = tolerance or Tolerance(**meta.get("tolerance", {}))
                 from .exr import read_exr
 
                 with tempfile.TemporaryDirectory(prefix="render-anim-check-") as tmp:
                     for fc in result.frames:
-                        ref, _ = read_exr(golden_dir / f"{_stem(fc.frame)}.exr")
-                        img = _render(scene, fc.frame, gs, Path(tmp), mi, used)
+                        ref, _ = read_exr(golden_dir / f"{frame_stem(fc.frame)}.exr")
+                        img = _render(scene, fc.frame, gs, Path(tmp), mi, used, cache)
                         fc.golden_rgba, fc.result_rgba = ref, img
                         fc.image = compare_images(ref, img, tol)
                 result.messages.append(f"tolerance: {_fmt_tol(tol)}")
@@ -418,6 +411,7 @@ def _fmt_tol(t: Tolerance) -> str:
 def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings, pixels, mi,  # noqa: ANN001
             result: CheckResult) -> CheckResult:
     from .exr import write_exr
+    from .render import frame_stem
 
     if frames is None:
         frames = [float(f) for f in meta["frames"]] if meta else [0.0]
@@ -438,12 +432,12 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
     stale = {p.name for p in golden_dir.glob("frame_*")}
     with tempfile.TemporaryDirectory(prefix="render-anim-golden-") as tmp:
         for f in frames:
-            stem = _stem(f)
+            stem = frame_stem(f)
             (golden_dir / f"{stem}.json").write_text(snapshot_text(snapshot(scene, f, compat=settings.compat,
                                                                             cache=cache)))
             stale.discard(f"{stem}.json")
             if pixels:
-                img = _render(scene, f, settings, Path(tmp), mi, used)
+                img = _render(scene, f, settings, Path(tmp), mi, used, cache)
                 write_exr(golden_dir / f"{stem}.exr", img, {"frame": float(f), "variant": used,
                                                             "layer": "raw" if settings.denoise else "RGBA"}, half=True)
                 stale.discard(f"{stem}.exr")
@@ -451,7 +445,7 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
     for name in stale:
         (golden_dir / name).unlink()
     info = {"format": FORMAT, "scene": Path(scene_path).name, "frames": frames, "pixels": bool(pixels),
-            "variant": used, "versions": _versions(),
+            "variant": used, "versions": versions(),
             "settings": {**asdict(settings), "resolution": list(settings.resolution)},
             "tolerance": asdict(tol), "snapshot_precision": PRECISION, "exr": "float16 RGBA, ZIP"}
     (golden_dir / GOLDEN_JSON).write_text(json.dumps(info, indent=2) + "\n")
@@ -484,6 +478,7 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
     x `amplify` images, a mask of failing (red) and hard-failing (white) pixels, the numbers and the
     snapshot differences. The result EXRs are kept beside it (to inspect or adopt)."""
     from .exr import write_exr
+    from .render import frame_stem
     from .tonemap import to_srgb8, write_png
 
     tol = tol or Tolerance()
@@ -491,7 +486,7 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for fc in result.frames:
-        stem = _stem(fc.frame)
+        stem = frame_stem(fc.frame)
         cells = []
         if fc.golden_rgba is not None and fc.result_rgba is not None and fc.golden_rgba.shape == fc.result_rgba.shape:
             g, r = fc.golden_rgba[..., :3], fc.result_rgba[..., :3]

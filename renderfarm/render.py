@@ -27,13 +27,18 @@ def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
 
 
-def frame_filename(frame: float) -> str:
-    """A stable, sortable, collision-free file name for a real frame value: the integer part
-    zero-padded (sign first), the fraction kept exactly, e.g. 0012.5 -> frame_+0012.500000.exr."""
+def frame_stem(frame: float) -> str:
+    """A stable, sortable, collision-free name for a real frame value: the integer part
+    zero-padded (sign first), the fraction kept exactly, e.g. 0012.5 -> frame_+0012.500000."""
     sign = "-" if frame < 0 else "+"
     whole = int(abs(frame))
     frac = f"{abs(frame) - whole:.6f}"[1:]  # ".500000"
-    return f"frame_{sign}{whole:06d}{frac}.exr"
+    return f"frame_{sign}{whole:06d}{frac}"
+
+
+def frame_filename(frame: float) -> str:
+    """The frame's EXR file name: frame_stem + ".exr"."""
+    return f"{frame_stem(frame)}.exr"
 
 
 @dataclass(frozen=True, slots=True)

@@ -150,17 +150,12 @@ def _renders(scene, frame: float, s: StatSettings, mi, variant: str, seed_base: 
 
     settings = RenderSettings(spp=s.spp, max_depth=s.max_depth, resolution=tuple(s.resolution))
     images = []
+    cache: dict = {}  # one pose and one translation of the frame for all the renders
     for k in range(s.renders):
-        result = render_frame(scene, frame, settings, Path(tmp) / str(k), mi, variant=variant,
+        result = render_frame(scene, frame, settings, Path(tmp) / str(k), mi, variant=variant, cache=cache,
                               base_seed=seed_base + k)
         images.append(read_exr(result.path)[0])
     return images
-
-
-def _frame_stem(frame: float) -> str:
-    from .render import frame_filename
-
-    return frame_filename(frame)[: -len(".exr")]
 
 
 def make_reference(scene, frames: list[float], golden_dir, s: StatSettings, mi, variant: str) -> None:  # noqa: ANN001
@@ -170,12 +165,13 @@ def make_reference(scene, frames: list[float], golden_dir, s: StatSettings, mi, 
     from pathlib import Path
 
     from .exr import write_exr
+    from .render import frame_stem
 
     golden_dir = Path(golden_dir)
     with tempfile.TemporaryDirectory(prefix="render-anim-stat-") as tmp:
         for f in frames:
             est = estimate(_renders(scene, f, s, mi, variant, 1_000_000, tmp))
-            stem = _frame_stem(f)
+            stem = frame_stem(f)
             ones = np.ones(est.mean.shape[:2] + (1,))
             write_exr(golden_dir / f"{stem}.mean.exr", np.concatenate([est.mean, ones], axis=2), {"frame": f})
             write_exr(golden_dir / f"{stem}.var.exr", np.concatenate([est.var_of_mean, ones], axis=2), {"frame": f})
@@ -195,6 +191,7 @@ def check_against_reference(scene, golden_dir, frames: list[float] | None, mi, v
 
     from . import RenderError
     from .exr import read_exr
+    from .render import frame_stem
 
     golden_dir = Path(golden_dir)
     try:
@@ -207,7 +204,7 @@ def check_against_reference(scene, golden_dir, frames: list[float] | None, mi, v
     out = []
     with tempfile.TemporaryDirectory(prefix="render-anim-stat-") as tmp:
         for f in frames:
-            stem = _frame_stem(f)
+            stem = frame_stem(f)
             mean, _ = read_exr(golden_dir / f"{stem}.mean.exr")
             var, _ = read_exr(golden_dir / f"{stem}.var.exr")
             reference = Estimate(mean[..., :3].astype(np.float64), var[..., :3].astype(np.float64), s.renders)
