@@ -99,10 +99,10 @@ def errors(frames: dict[float, np.ndarray], refs: dict[float, np.ndarray]) -> di
 def _raw_composited(path: Path) -> np.ndarray:
     """The undenoised frame a denoised EXR keeps, with its background composited (RGB)."""
     from renderfarm.compositing import composite_background
-    from renderfarm.exr import read_exr
+    from renderfarm.exr import background_of, read_exr
 
     raw, header = read_exr(path, "raw")
-    composite_background(raw, tuple(float(c) for c in header["background"].split()))
+    composite_background(raw, background_of(header, path))
     return raw[..., :3]
 
 

@@ -73,14 +73,15 @@ def denoise_frame(denoiser: Denoiser, rgba: np.ndarray, albedo: np.ndarray, norm
     return out
 
 
-def check_available() -> None:
-    """Fail fast, before any frame renders, when denoising is asked for but pyoidn is missing or
-    does not load (importing it loads the OIDN library)."""
+def check_available() -> Any:
+    """The pyoidn module; a RenderError naming the fix when it is missing or does not load
+    (importing it loads the OIDN library). The CLI calls it to fail before any frame renders."""
     try:
-        import pyoidn  # noqa: F401
+        import pyoidn
     except Exception as exc:  # noqa: BLE001 - missing, or a library that does not load
         raise RenderError("denoising needs Intel Open Image Denoise: install the pyoidn package "
                           f"(pip install pyoidn), or render with --no-denoise ({exc})") from None
+    return pyoidn
 
 
 class Denoiser:
@@ -191,11 +192,7 @@ class Denoiser:
         self._buffers = {}
 
     def _open_device(self) -> None:
-        try:
-            import pyoidn
-        except ImportError as exc:
-            raise RenderError("denoising needs Intel Open Image Denoise: install the pyoidn package "
-                              f"(pip install pyoidn), or render without denoising ({exc})") from exc
+        pyoidn = check_available()
         try:
             supported = pyoidn.Device.is_cpu_available()
         except Exception as exc:  # the shared library itself failed to load
@@ -228,29 +225,20 @@ def redenoise_exr(path: str | Path, denoisers: dict[str, Denoiser], quality: str
     Denoiser per model across calls."""
     from . import versions
     from .compositing import composite_background
-    from .exr import read_exr, write_exr
+    from .exr import background_of, metadata_of, read_exr_layers, write_exr
 
     try:
-        raw, header = read_exr(path, "raw")
+        (raw, albedo, normal), header = read_exr_layers(path, ["raw", "albedo", "normal"])
     except RenderError as err:
         raise RenderError(f"{err}: only frames rendered with --denoise can be denoised again") from None
-    albedo, _ = read_exr(path, "albedo")
-    normal, _ = read_exr(path, "normal")
-    try:
-        background = tuple(float(c) for c in str(header["background"]).split())
-    except (KeyError, ValueError):
-        raise RenderError(f"{path}: no background colour in its header; render it again") from None
+    background = background_of(header, path)
     quality = quality or str(header.get("denoise_quality", "high"))
     if quality not in denoisers:
         denoisers[quality] = Denoiser(quality=quality)
     image = denoise_frame(denoisers[quality], raw, albedo, normal)
     composite_background(image, background)
-    kept = {k: v for k, v in header.items() if isinstance(v, (int, float, str)) and k not in _EXR_OWN_ATTRIBUTES}
+    kept = metadata_of(header)
     kept["pyoidn_version"] = versions()["pyoidn"]
     kept["denoise_quality"] = quality
     write_exr(path, image, kept, layers={"raw": raw, "albedo": albedo, "normal": normal})
 
-
-# Header attributes the EXR writer sets itself (not carried over when a file is rewritten).
-_EXR_OWN_ATTRIBUTES = {"channels", "compression", "dataWindow", "displayWindow", "lineOrder", "pixelAspectRatio",
-                       "screenWindowCenter", "screenWindowWidth", "type"}

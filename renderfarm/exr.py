@@ -63,26 +63,53 @@ def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str
 def read_exr(path: str | os.PathLike[str], layer: str | None = None) -> tuple[np.ndarray, dict[str, Any]]:
     """(float32 image, header) of an EXR written by write_exr: the RGBA image, or with `layer`
     that layer's channels (H, W, C) in LAYER_CHANNELS order."""
+    images, header = read_exr_layers(path, [layer])
+    return images[0], header
+
+
+def read_exr_layers(path: str | os.PathLike[str], layers: list[str | None]) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """Several images of one EXR from a single read (None: the RGBA image), and the header."""
     import OpenEXR
 
     with OpenEXR.File(str(path), separate_channels=True) as f:
         header = dict(f.header())
         channels = f.channels()
-        if layer is None:
-            names = [c for c in ("R", "G", "B", "A") if c in channels]
-        else:
-            present = sorted(c.split(".", 1)[1] for c in channels if c.startswith(f"{layer}."))
-            if not present:
-                raise RenderError(f"{path}: no layer {layer!r} (has {', '.join(exr_layers(channels)) or 'none'})")
-            order = LAYER_CHANNELS.get(layer, "RGBA")
-            names = [f"{layer}.{c}" for c in sorted(present, key=lambda c: order.find(c) % 99)]
-        pixels = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
+        images = []
+        for layer in layers:
+            if layer is None:
+                names = [c for c in ("R", "G", "B", "A") if c in channels]
+            else:
+                present = sorted(c.split(".", 1)[1] for c in channels if c.startswith(f"{layer}."))
+                if not present:
+                    raise RenderError(f"{path}: no layer {layer!r} (has {', '.join(exr_layers(channels)) or 'none'})")
+                order = LAYER_CHANNELS.get(layer, "RGBA")
+                names = [f"{layer}.{c}" for c in sorted(present, key=lambda c: order.find(c) % 99)]
+            images.append(np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1))
     out = {}
     for k, v in header.items():
         if isinstance(v, np.ndarray) and v.size == 1:
             v = v.item()
         out[k] = v
-    return pixels, out
+    return images, out
+
+
+# Header attributes the EXR writer sets itself (not carried over when a file is rewritten).
+_OWN_ATTRIBUTES = {"channels", "compression", "dataWindow", "displayWindow", "lineOrder", "pixelAspectRatio",
+                   "screenWindowCenter", "screenWindowWidth", "type"}
+
+
+def metadata_of(header: dict[str, Any]) -> dict[str, Any]:
+    """The attributes of a read header that write_exr would write again (ours, not the format's)."""
+    return {k: v for k, v in header.items() if isinstance(v, (int, float, str)) and k not in _OWN_ATTRIBUTES}
+
+
+def background_of(header: dict[str, Any], path: str | os.PathLike[str] = "") -> tuple[float, float, float]:
+    """The camera background a frame's header records (render_frame writes it)."""
+    try:
+        r, g, b = (float(c) for c in str(header["background"]).split())
+    except (KeyError, ValueError):
+        raise RenderError(f"{path}: no background colour in its header; render it again") from None
+    return r, g, b
 
 
 def exr_layers(channels: Any) -> list[str]:
