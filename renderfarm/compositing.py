@@ -7,11 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def composite_background(image: np.ndarray, background: tuple[float, float, float],
-                         alpha: np.ndarray | None = None) -> None:
-    """In place: add (1 - alpha) * background to the first three channels of `image` (H, W, C).
-    The coverage is the image's own fourth channel unless `alpha` (H, W) is given (an albedo
-    composited by the colour's coverage)."""
-    transparency = 1.0 - (image[..., 3] if alpha is None else alpha)
+def composite_background(image: np.ndarray, background: tuple[float, float, float]) -> None:
+    """In place: add (1 - alpha) * background to the colour of an (H, W, 4) RGBA image."""
+    transparency = 1.0 - image[..., 3]
     for channel in range(3):  # per channel: no (H, W, 3) temporary
         image[..., channel] += transparency * np.float32(background[channel])

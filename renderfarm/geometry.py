@@ -2,8 +2,9 @@
 
 `tessellate(node, quality)` turns one primitive node into a `MeshData` (positions, faces, vertex
 normals) or None where there is nothing to draw (nullobject, empty text, invalid NURBS, degenerate
-input). `merge()` places many meshes in the world at once, batching copies of the same mesh;
-`is_similarity()` says whether a matrix keeps spheres spheres (what Mitsuba's analytic shapes need).
+input). `merge()` places many meshes in the world at once, batching copies of the same mesh.
+(Spheres are not tessellated: translate turns them into Mitsuba `ellipsoids`, exact under any
+affine map.)
 
 Conventions (BOOGA's, from the reference and its sources):
 
@@ -39,7 +40,7 @@ from bsdl import nodes as n
 from bsdl.functions import EPSILON
 from bsdl.nurbs import InterpolationCurve, NurbsCurve, NurbsError, normalize_knots
 
-__all__ = ["MeshData", "cache_info", "clear_cache", "is_similarity", "merge", "tessellate", "text_layout"]
+__all__ = ["MeshData", "merge", "tessellate", "text_layout"]
 
 # Base resolutions at quality 1 (segments around / along).
 SPHERE_SEGMENTS = 48
@@ -311,23 +312,6 @@ def merge(meshes: Sequence[tuple[MeshData | None, np.ndarray]]) -> MeshData:
     if merged is None:
         return MeshData(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32), np.zeros((0, 3)))
     return merged
-
-
-def is_similarity(m: np.ndarray, tol: float = 1e-9) -> bool:
-    """Whether a 4x4 matrix is rotation + translation + uniform scale (no shear, no non-uniform
-    scale, no projective row): A^T A = s^2 I, tested relative to s^2. Mirror images count as
-    similarities (a mirrored sphere is still a sphere); zero scale does not."""
-    m = np.asarray(m, dtype=np.float64)
-    if m.shape != (4, 4):
-        raise ValueError(f"expected a 4x4 matrix, got shape {m.shape}")
-    if not np.all(np.isfinite(m)) or np.max(np.abs(m[3] - [0.0, 0.0, 0.0, 1.0])) > tol:
-        return False
-    a = m[:3, :3]
-    gram = a.T @ a
-    s2 = float(np.trace(gram)) / 3.0
-    if s2 <= 1e-300:
-        return False
-    return float(np.max(np.abs(gram - s2 * np.eye(3)))) <= tol * s2
 
 
 # ---------------------------------------------------------------------------- unit templates
@@ -1217,12 +1201,3 @@ def tessellate(node: n.Primitive, quality: float = 1.0) -> MeshData | None:
         raise ValueError(f"quality must be a positive number, got {quality!r}")
     return _tessellate_cached(_GeometryKey(node), quality)
 
-
-def clear_cache() -> None:
-    """Forget all cached tessellations (long-lived processes that switch scenes)."""
-    _tessellate_cached.cache_clear()
-
-
-def cache_info() -> functools._CacheInfo:
-    """Hit/miss statistics of the tessellation cache."""
-    return _tessellate_cached.cache_info()

@@ -75,18 +75,16 @@ class _Accumulator:
     double precision."""
 
     def __init__(self) -> None:
-        self.total: np.ndarray | None = None
-        self.count = 0
+        self.total: np.ndarray | None = None  # float32 while one render, float64 sums after
         self.weight = 0
 
     def add(self, image: Any, weight: int) -> None:
-        if self.count == 0:
+        if self.total is None:
             self.total = np.array(image, dtype=np.float32)  # alone, its weight does not matter
         else:
             if self.total.dtype != np.float64:
                 self.total = self.total.astype(np.float64) * self.weight
             self.total += np.asarray(image, dtype=np.float64) * weight
-        self.count += 1
         self.weight += weight
 
     def mean(self) -> np.ndarray:
@@ -124,8 +122,8 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
             seed = settings.seed + passes * samples + k
             colour.add(mi.render(scene, seed=seed, spp=spp_of[k]), spp_of[k])
             if settings.denoise:
-                aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed, spp=aux_spp(spp_of[k])),
-                        aux_spp(spp_of[k]))
+                samples_aux = aux_spp(spp_of[k])
+                aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed, spp=samples_aux), samples_aux)
             del scene  # one loaded scene at a time unless the passes reuse them
         passes += 1
         elapsed = clock() - started

@@ -52,9 +52,7 @@ def resolution_of(posed: PosedScene, settings: RenderSettings) -> tuple[int, int
     """The rendered size: the explicit resolution, else the camera's times the preset's scale."""
     if settings.resolution is not None:
         return settings.resolution
-    if posed.camera is None:
-        raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
-    width, height = posed.camera.resolution
+    width, height = posed.camera.resolution  # translate() has checked there is a camera
     if settings.resolution_scale == 1.0:
         return width, height
     return max(1, round(width * settings.resolution_scale)), max(1, round(height * settings.resolution_scale))
@@ -87,21 +85,18 @@ def _sensor(cam: PosedCamera, width: int, height: int, settings: RenderSettings)
         # Mitsuba's orthographic view spans x in [-1, 1] and y in [-H/W, H/W] before scaling.
         m = m @ np.diag([half_w, half_h * width / height, 1.0, 1.0])
         return {"type": "orthographic", "to_world": m, "film": film, "sampler": sampler}
+    sensor = {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
+              "near_clip": 1e-3, "far_clip": 1e7}
     if compat:
         # Fractions of the film: +x moves the picture left, +y up (measured on Mitsuba 3.9).
-        principal = {"principal_point_offset_x": -1.0 / width, "principal_point_offset_y": 1.0 / height}
-    else:
-        principal = {}
+        sensor.update(principal_point_offset_x=-1.0 / width, principal_point_offset_y=1.0 / height)
     if abs(v - derived_v) > 1e-6:
         # Two angles that distort: Mitsuba's perspective camera has square pixels only (it refuses
         # a scaled camera transform), so the film gets the height at which square pixels span v,
         # and the image is resampled to the requested height afterwards (`__resample__`).
-        square_height = max(1, round(width * math.tan(math.radians(v) / 2) / math.tan(math.radians(h) / 2)))
-        film["height"] = square_height
-        return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
-                "near_clip": 1e-3, "far_clip": 1e7, "__resample__": (width, height), **principal}
-    return {"type": "perspective", "fov": h, "fov_axis": "x", "to_world": m, "film": film, "sampler": sampler,
-            "near_clip": 1e-3, "far_clip": 1e7, **principal}
+        film["height"] = max(1, round(width * math.tan(math.radians(v) / 2) / math.tan(math.radians(h) / 2)))
+        sensor["__resample__"] = (width, height)
+    return sensor
 
 
 def point_light_intensity(luminance: float, color: tuple, position: np.ndarray,

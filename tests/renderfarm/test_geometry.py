@@ -18,7 +18,7 @@ from bsdl.errors import NOWHERE, Loc
 from bsdl.nurbs import InterpolationCurve
 from bsdl.parser import parse
 from bsdl.pose import pose
-from renderfarm.geometry import MeshData, is_similarity, merge, tessellate, text_layout
+from renderfarm.geometry import MeshData, merge, tessellate, text_layout
 
 L = NOWHERE
 RNG_SEED = 20240611
@@ -544,29 +544,6 @@ def test_merge_many_copies_and_edge_cases() -> None:
     assert merge([(None, np.eye(4))]).face_count == 0
     no_normals = MeshData(mesh.positions, mesh.faces)
     assert_well_formed(merge([(no_normals, np.eye(4))]))
-
-
-# ------------------------------------------------------------------------------ is_similarity
-
-
-def test_is_similarity() -> None:
-    rng = np.random.default_rng(5)
-    for _ in range(20):
-        m = np.eye(4)
-        m[:3, :3] = random_rotation(rng) * rng.uniform(0.01, 100)
-        m[:3, 3] = rng.normal(size=3) * 10
-        assert is_similarity(m)
-        shear = np.eye(4)
-        shear[0, 2] = 0.3
-        assert not is_similarity(m @ shear)
-        assert not is_similarity(m @ np.diag([1.0, 1.0, 1.001, 1.0]))
-    assert is_similarity(np.eye(4))
-    assert is_similarity(np.diag([-2.0, 2.0, 2.0, 1.0]))  # a mirror image of a sphere is a sphere
-    assert not is_similarity(np.diag([1.0, 2.0, 1.0, 1.0]))
-    assert not is_similarity(np.zeros((4, 4)) + np.diag([0, 0, 0, 1.0]))
-    projective = np.eye(4)
-    projective[3, 0] = 0.1
-    assert not is_similarity(projective)
 
 
 # -------------------------------------------------------------------------- through real BSDL
