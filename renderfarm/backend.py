@@ -15,11 +15,11 @@ import os
 import re
 import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import RenderError
+from . import RenderError, versions
+from .atomic import atomic_path
 
 VARIANTS = ("auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
 MIN_LLVM = 17
@@ -83,8 +83,6 @@ def llvm_candidates() -> list[LLVMCandidate]:
         found.setdefault(os.path.realpath(venv), LLVMCandidate(venv, _version_from_name(venv), "karellen-llvm-core"))
     for pattern in _SYSTEM_GLOBS:
         for path in glob.glob(pattern):
-            if os.path.islink(path) and os.path.realpath(path) in found:
-                continue
             found.setdefault(os.path.realpath(path), LLVMCandidate(path, _version_from_name(path), "system"))
     return sorted(found.values(), key=lambda c: c.version, reverse=True)
 
@@ -95,19 +93,10 @@ def _cache_file() -> Path:
     return Path(base) / "backend-probes.json"
 
 
-def _drjit_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("drjit")
-    except Exception:  # noqa: BLE001 - any metadata problem just disables caching
-        return "unknown"
-
-
 def probe(kind: str, llvm_path: str | None = None, *, use_cache: bool = True) -> tuple[bool, str]:
     """(works, detail) for the 'llvm' or 'cuda' backend, verified in a subprocess and cached
     per library file (path, size, mtime) and drjit version."""
-    key_parts = [kind, _drjit_version()]
+    key_parts = [kind, versions()["drjit"]]
     if llvm_path:
         try:
             st = os.stat(os.path.realpath(llvm_path))
@@ -143,11 +132,8 @@ def probe(kind: str, llvm_path: str | None = None, *, use_cache: bool = True) ->
     if use_cache:
         cache[key] = [ok, detail]
         try:
-            cache_path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=cache_path.parent, prefix=".probe-")
-            with os.fdopen(fd, "w") as fh:
-                json.dump(cache, fh)
-            os.replace(tmp, cache_path)
+            with atomic_path(cache_path) as tmp:
+                tmp.write_text(json.dumps(cache))
         except OSError:
             pass  # an unwritable cache only costs the next run a probe
     return ok, detail

@@ -12,8 +12,9 @@ import click
 import bsdl
 from bsdl.info import summarize
 
-from . import __version__, versions
-from .quality import DEFAULT_PRESET, PRESETS
+from . import RenderError, __version__, versions
+from .backend import VARIANTS
+from .quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
 
 
 def _fail(err: bsdl.BSDLError) -> None:
@@ -143,7 +144,6 @@ def pose_command(scene: str, frame: float | None, frames_spec: str | None, as_js
     """Print what the renderer will see at each frame: camera, lights, shapes with world matrices."""
     from bsdl.pose import pose, to_json
 
-    from . import RenderError
     from .frames import parse_frames
 
     if (frame is None) == (frames_spec is None):
@@ -208,12 +208,12 @@ def _fmt(v) -> str:  # noqa: ANN001
                           for p in PRESETS.values()) + ".")
 @click.option("--spp", type=click.IntRange(1), default=None, help="Samples per pixel (per pass with --time-limit).")
 @click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
-@click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
+@click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
               show_default=True, help="Mitsuba variant.")
 @click.option("--max-depth", type=click.IntRange(1), default=None, help="Path length limit.")
 @click.option("--denoise/--no-denoise", default=None,
               help="Open Image Denoise with albedo and normal AOVs; raw and AOVs kept in the EXR.")
-@click.option("--denoise-quality", type=click.Choice(["fast", "balanced", "high"]), default=None,
+@click.option("--denoise-quality", type=click.Choice(list(DENOISE_QUALITIES)), default=None,
               help="OIDN's model (the presets use fast; high costs ~0.25 s more per 512x512 frame).")
 @click.option("--time-limit", type=click.FloatRange(0.0, min_open=True), default=None, metavar="SECONDS",
               help="Per frame: render passes of --spp samples until the time is spent (at least one).")
@@ -246,12 +246,10 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
            threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
-    from pathlib import Path
-
     from bsdl.info import animation_window
     from bsdl.pose import pose
 
-    from . import RenderError, backend, farm
+    from . import backend, farm
     from .frames import parse_frames
     from .manifest import Manifest
     from .progress import Progress
@@ -317,8 +315,10 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
                 executor.shutdown(cancel=True)
                 raise
 
+        out_abs = str(out.resolve())
+
         def task(f: float) -> FrameTask:
-            return FrameTask(f, str(out.resolve()), settings, motion_blur, shutter, seed)
+            return FrameTask(f, out_abs, settings, motion_blur, shutter, seed)
 
         progress = Progress(len(frames), quiet=quiet, as_json=log_json)
         try:
@@ -356,8 +356,6 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
 
 
 def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
-    from . import RenderError
-
     if cluster is None:
         return None
     if scheduler:
@@ -392,7 +390,6 @@ def _assemble(out, manifest, quiet: bool, settings=None, path=None):  # noqa: AN
               help="Movie file (default: beside OUT_DIR, named after it).")
 def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None) -> None:
     """(Re)assemble the movie from the EXR frames recorded in OUT_DIR's manifest."""
-    from . import RenderError
     from .manifest import Manifest
     from .movie import MovieSettings
 
@@ -410,12 +407,11 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
 @main.command()
 @click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
 @click.option("--frames", "frames_spec", default=None, help="Frames to re-denoise (default: every finished frame).")
-@click.option("--denoise-quality", type=click.Choice(["fast", "balanced", "high"]), default=None,
+@click.option("--denoise-quality", type=click.Choice(list(DENOISE_QUALITIES)), default=None,
               help="OIDN's model (default: the one each frame was denoised with).")
 @click.option("--no-movie", is_flag=True, help="Do not re-assemble the movie afterwards.")
 def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, no_movie: bool) -> None:
     """Denoise OUT_DIR's frames again from the raw, albedo and normal layers they keep."""
-    from . import RenderError
     from .denoise import Denoiser, redenoise_exr
     from .frames import parse_frames
     from .manifest import Manifest
@@ -442,8 +438,6 @@ def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, 
 
 
 def _resolution(text: str | None) -> tuple[int, int] | None:
-    from . import RenderError
-
     if text is None:
         return None
     try:
@@ -503,7 +497,7 @@ def doctor() -> None:
 @click.option("--update", is_flag=True, help="Rewrite the golden from this scene (explicitly; never automatic).")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
               help="Folder for the HTML failure report (default render/check/<golden folder name>).")
-@click.option("--variant", type=click.Choice(["auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"]), default="auto",
+@click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
               show_default=True, help="Mitsuba variant; pixels are compared only against a golden of the same one.")
 @click.option("--spp", type=click.IntRange(1), default=None, help="With --update: samples per pixel (default 1024).")
 @click.option("--resolution", default=None, help="With --update: WxH (default 64x64).")
@@ -521,7 +515,6 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
     """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
     from dataclasses import replace
 
-    from . import RenderError
     from .frames import parse_frames
     from .golden import GoldenSettings, run_check
 
@@ -554,7 +547,7 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
 
 
 def _check_statistical(scene: str, golden_dir: str, frames_spec: str | None, update: bool, variant: str) -> None:
-    from . import RenderError, backend, statistical
+    from . import backend, statistical
     from .frames import parse_frames
 
     parsed = _parse(scene, False, "auto")

@@ -285,8 +285,6 @@ class DaskExecutor:
         if isinstance(exc, KilledWorker):
             return FrameFailed(f"frame {task.frame:g} killed every Dask worker that tried it "
                                f"(distributed.KilledWorker: {exc})")
-        if isinstance(exc, RenderError) and not isinstance(exc, FrameFailed):
-            return FrameFailed(f"{type(exc).__name__}: {exc}")
         return exc if isinstance(exc, FrameFailed) else FrameFailed(f"{type(exc).__name__}: {exc}")
 
     def _close(self) -> None:

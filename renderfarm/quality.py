@@ -37,6 +37,7 @@ PRESETS: dict[str, QualityPreset] = {
     "final": QualityPreset("final", 1.0, 8, 6, True),
 }
 DEFAULT_PRESET = "final"
+DENOISE_QUALITIES = ("fast", "balanced", "high")  # OIDN's models, fastest first
 
 
 @dataclass(frozen=True, slots=True)
