@@ -1337,7 +1337,7 @@ def _animation(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _
                head.loc, BSDLStructureError)
     actions = tuple(sorted(state.actions, key=lambda a: a.startframe))  # stable: ties keep input order
     node = n.Animation(head.written, head.loc, on=state.flag("on", "off", True), actions=actions, items=objects,
-                       has_own_transform=state.transform_given, **_common(state))
+                       **_common(state))
     return _obj(head, node)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 # Long lines (generated scenes, junk) are cut around the column so a message stays readable.
 _SNIPPET_WIDTH = 100
@@ -219,16 +218,6 @@ class Diagnostics:
             self.suppressed += 1
             return
         self.warnings.append(warning)
-
-
-def display_path(path: str | Path) -> str:
-    """A path as messages show it: relative to the working directory when that is shorter."""
-    text = str(path)
-    try:
-        rel = str(Path(text).resolve().relative_to(Path.cwd().resolve()))
-    except (ValueError, OSError):
-        return text
-    return rel if len(rel) < len(text) else text
 
 
 def decode_source(data: bytes) -> str:

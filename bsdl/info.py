@@ -183,8 +183,8 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
                 "type": node.keyword, "at": str(node.loc), "on": node.on, "name": node.name,
                 "actions": [{"frames": [a.startframe, a.endframe], "times": a.times, "wait": a.wait,
                              "kinds": list(a.kinds), "function": a.function.name,
-                             "window": [_json_float(x) for x in action_window(a)[:2]],
-                             "repeats_forever": action_window(a)[2] is not None} for a in node.actions],
+                             "window": [_json_float(x) for x in window[:2]], "repeats_forever": window[2] is not None}
+                            for a in node.actions for window in (action_window(a),)],
             })
         if isinstance(node, n.BuildingPart):
             unsupported["building system (parsed; no geometry yet)"] += 1

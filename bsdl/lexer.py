@@ -88,7 +88,6 @@ class SourceMap:
     """Maps lines of the preprocessed text back to (file, line) through the line markers."""
 
     def __init__(self, main_file: str) -> None:
-        self.main_file = main_file
         # Parallel arrays: from preprocessed line `starts[i]` on, line k is `files[i]`:`bases[i] + k - starts[i]`.
         self.starts: list[int] = [1]
         self.files: list[str] = [main_file]

@@ -443,7 +443,6 @@ class Animation(Object):
     on: bool = True
     actions: tuple[Action, ...] = ()
     items: tuple[Object, ...] = ()
-    has_own_transform: bool = False
 
     @property
     def children(self) -> tuple[Object, ...]:

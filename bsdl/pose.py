@@ -356,10 +356,8 @@ class _Poser:
              "tumble": "tumblepath", "cycle": "cycling", "morph": "morphing"}
 
     def _matching(self, node: n.Animation, action: n.Action) -> bool:
-        kind = node.keyword if node.keyword in self._KIND else None
-        need = self._KIND.get(kind or "", None)
-        ok = need in action.kinds
-        if ok and kind in ("turn", "shear"):
+        ok = self._KIND.get(node.keyword) in action.kinds
+        if ok and node.keyword in ("turn", "shear"):
             ok = action.axis is not None
         if not ok:
             self.warn(f"{action.loc}: action is not of type {node.keyword}; skipped")
@@ -461,7 +459,8 @@ def _replica_offsets(replicas: tuple[tuple[int, n.Vec3], ...]) -> list[np.ndarra
     return offsets
 
 
-_MORPH_SKIP = {"keyword", "loc", "materials", "name", "transform"}
+# Fields every object has besides its own parameters: not interpolated, not part of shape_params.
+_COMMON_FIELDS = {"keyword", "loc", "materials", "name", "transform"}
 
 
 def _interpolate(a: n.Object, b: n.Object, K: float, poser: _Poser) -> n.Object:
@@ -488,7 +487,7 @@ def _interpolate(a: n.Object, b: n.Object, K: float, poser: _Poser) -> n.Object:
     template = a if K < 0.5 else b
     changes: dict[str, Any] = {"transform": _mix_matrix(a.transform, b.transform, K)}
     for f in fields(a):
-        if f.name in _MORPH_SKIP:
+        if f.name in _COMMON_FIELDS:
             continue
         va, vb = getattr(a, f.name), getattr(b, f.name)
         if isinstance(va, float) and isinstance(vb, float):
@@ -678,8 +677,7 @@ def _posed_light(node: n.Light, world: np.ndarray) -> PosedLight:
     if isinstance(node, n.PointLight):
         position = (world @ np.array([*node.position, 1.0]))[:3]
         radius = node.radius
-    kind = {"pointLight": "point", "ambientLight": "ambient"}.get(type(node).__name__[0].lower() +
-                                                                   type(node).__name__[1:], "light")
+    kind = "point" if isinstance(node, n.PointLight) else "ambient" if isinstance(node, n.AmbientLight) else "light"
     return PosedLight(kind, node.luminance, node.color, position, radius, world)
 
 
@@ -715,14 +713,12 @@ def _mat(m: np.ndarray) -> list[list[float]]:
     return [[float(x) for x in row] for row in m]
 
 
-_PARAM_SKIP = {"keyword", "loc", "materials", "name", "transform"}
-
 
 def shape_params(node: n.Object) -> dict[str, Any]:
     """A primitive's own parameters as written, in its local coordinates."""
     out: dict[str, Any] = {}
     for f in fields(node):
-        if f.name in _PARAM_SKIP:
+        if f.name in _COMMON_FIELDS:
             continue
         out[f.name] = _plain(getattr(node, f.name))
     return out

@@ -18,8 +18,15 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import (BSDLFileNotFound, BSDLIncludeError, BSDLLimitError, BSDLPreprocessError, Diagnostics, Loc,
-                     decode_source)
+from .errors import (
+    BSDLFileNotFound,
+    BSDLIncludeError,
+    BSDLLimitError,
+    BSDLPreprocessError,
+    Diagnostics,
+    Loc,
+    decode_source,
+)
 
 # Macro bombs (#define x2 x1 x1 ...) expand exponentially; refuse output beyond this size.
 MAX_OUTPUT_BYTES = 512 * 1024 * 1024
@@ -38,8 +45,6 @@ class PreprocessedSource:
     """Preprocessor output with line markers, plus what produced it."""
 
     text: str
-    main_file: str
-    search_path: tuple[str, ...]
     engine: str
 
 
@@ -78,7 +83,6 @@ def _size_text(size: int) -> str:
 def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:
     scene_dir = str(Path(scene_file).parent)
     cmd = [cpp, "-x", "c", "-fdiagnostics-plain-output", "-fno-diagnostics-show-caret", "-I", scene_dir, scene_file]
-    search = include_search_path(scene_file)
     with tempfile.TemporaryFile() as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL)
         assert proc.stdout is not None
@@ -116,7 +120,7 @@ def _run_cpp(cpp: str, scene_file: str, diagnostics: Diagnostics) -> Preprocesse
         raise first_error
     if proc.returncode != 0:
         raise BSDLPreprocessError(f"cpp failed (exit {proc.returncode}): {stderr.strip()[:500]}", Loc(scene_file, 0, 0))
-    return PreprocessedSource(decode_source(b"".join(chunks)), scene_file, search, "cpp")
+    return PreprocessedSource(decode_source(b"".join(chunks)), "cpp")
 
 
 def _classify_cpp_error(msg: str, loc: Loc, search: tuple[str, ...]) -> BSDLPreprocessError:
@@ -231,4 +235,4 @@ class _Pcpp:
 
 def _run_pcpp(scene_file: str, diagnostics: Diagnostics) -> PreprocessedSource:
     runner = _Pcpp(scene_file, diagnostics)
-    return PreprocessedSource(runner.run(), scene_file, runner.search, "pcpp")
+    return PreprocessedSource(runner.run(), "pcpp")
