@@ -267,6 +267,11 @@ class PosePlan:
         w = np.where(degenerate[:, None], np.array([1.0, 0.0, 0.0]), w)
         self.shear_to = _rotations(w, alpha)
         self.shear_back = _rotations(w, -alpha)
+        # Frame-independent parts of ticks(): which actions repeat, the value F(E) after one run
+        # and the gain b = F(E) - F(S) of one run.
+        self._repeat = r = np.nonzero(self.T != 1)[0]
+        self._after = self._F(r, self.E[r])
+        self._gain = self._after - self._F(r, self.S[r])
 
     def _pack_items(self) -> None:
         """Group items by animation depth; each level multiplies one slot and one static."""
@@ -293,12 +298,6 @@ class PosePlan:
         """computeTicks for every action at `frame` (spec 2.3, same operation order)."""
         x = np.full(len(self.S), float(frame))
         out = self._F(slice(None), x)  # T == 1: the function value itself
-        if not hasattr(self, "_repeat"):
-            # Frame-independent: which actions repeat, and the gain b = F(E) - F(S) of one run.
-            self._repeat = np.nonzero(self.T != 1)[0]
-            r = self._repeat
-            self._gain = self._F(r, self.E[r]) - self._F(r, self.S[r])
-            self._after = self._F(r, self.E[r])
         r = self._repeat
         if len(r):
             S, E, T, W = self.S[r], self.E[r], self.T[r], self.W[r]
