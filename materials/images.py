@@ -7,6 +7,9 @@ the file header!"), so the Netpbm formats (P2, P3, P5, P6) are read here with nu
 
 from __future__ import annotations
 
+import functools
+import os
+
 import numpy as np
 
 _NETPBM = {b"P2": (1, False), b"P3": (3, False), b"P5": (1, True), b"P6": (3, True)}
@@ -50,12 +53,25 @@ def read_netpbm(data: bytes) -> np.ndarray:
 
 
 def load_rgb(path: str) -> np.ndarray:
-    """Any image Mitsuba or `read_netpbm` can read, as float32 (H, W, 3) code values in [0, 1]."""
+    """Any image Mitsuba or `read_netpbm` can read, as float32 (H, W, 3) code values in [0, 1]
+    (read-only). Decoded once per file version: the scene's textures are loaded with every
+    frame's Mitsuba scene, the file need not be read each time (an edited file is read again)."""
+    stat = os.stat(path)
+    return _load_rgb(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_rgb(path: str, mtime_ns: int, size: int) -> np.ndarray:
+    image = _decode_rgb(path)
+    image.setflags(write=False)
+    return image
+
+
+def _decode_rgb(path: str) -> np.ndarray:
     with open(path, "rb") as f:
-        head = f.read(2)
-    if head in _NETPBM:
-        with open(path, "rb") as f:
-            return read_netpbm(f.read())
+        data = f.read()
+    if data[:2] in _NETPBM:
+        return read_netpbm(data)
     import mitsuba as mi  # the caller has chosen the variant
 
     bitmap = mi.Bitmap(path)

@@ -193,6 +193,17 @@ class ImageComparison:
                 f"y={self.max_at[1]}, mean |diff| {self.mean_abs:.4g}")
 
 
+def _failing_pixels(g: np.ndarray, r: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(|difference| with non-finite values as inf, failing mask, hard-failing mask) of two
+    (H, W, 3) float64 images: the one rule the check and the report's mask both use."""
+    diff = np.abs(r - g)
+    diff = np.where(np.isfinite(diff), diff, np.inf)
+    magnitude = np.abs(np.nan_to_num(g))
+    failing = (diff > tol.fail + tol.failrelative * magnitude).any(axis=-1)
+    hard = (diff > tol.hardfail + tol.hardfailrelative * magnitude).any(axis=-1)
+    return diff, failing, hard
+
+
 def compare_images(golden: np.ndarray, result: np.ndarray, tol: Tolerance | None = None) -> ImageComparison:
     """Compare two (H, W, >=3) linear images with `tol` (see Tolerance)."""
     tol = tol or Tolerance()
@@ -201,11 +212,7 @@ def compare_images(golden: np.ndarray, result: np.ndarray, tol: Tolerance | None
     if g.shape != r.shape:
         return ImageComparison(False, 0, 0, 100.0, 0, math.inf, (0, 0), math.inf,
                                f"image size differs: golden {g.shape[1]}x{g.shape[0]}, result {r.shape[1]}x{r.shape[0]}")
-    diff = np.abs(r - g)
-    diff = np.where(np.isfinite(diff), diff, np.inf)
-    rel = tol.failrelative * np.abs(np.nan_to_num(g))
-    failing = (diff > tol.fail + rel).any(axis=-1)
-    hard = (diff > tol.hardfail + tol.hardfailrelative * np.abs(np.nan_to_num(g))).any(axis=-1)
+    diff, failing, hard = _failing_pixels(g, r, tol)
     total = failing.size
     nfail = int(failing.sum())
     pct = 100.0 * nfail / max(1, total)
@@ -232,6 +239,11 @@ class GoldenSettings:
     # while the denoised one is a deterministic but biased function of it that changes with the
     # OIDN version and model.
     denoise: bool = False
+
+    @classmethod
+    def from_meta(cls, meta: dict[str, Any]) -> GoldenSettings:
+        """The settings a golden.json records."""
+        return cls(**{**meta["settings"], "resolution": tuple(meta["settings"]["resolution"])})
 
 
 def load_golden(golden_dir: Path) -> dict[str, Any]:
@@ -350,7 +362,7 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
         if missing:
             raise RenderError(f"frame(s) {', '.join(f'{f:g}' for f in missing)} not in the golden "
                               f"(it has {', '.join(f'{float(f):g}' for f in meta['frames'])}); add them with --update")
-        gs = GoldenSettings(**{**meta["settings"], "resolution": tuple(meta["settings"]["resolution"])})
+        gs = GoldenSettings.from_meta(meta)
         cache: dict = {}
         for f in frames:
             fc = FrameCheck(f)
@@ -416,7 +428,7 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
     if frames is None:
         frames = [float(f) for f in meta["frames"]] if meta else [0.0]
     if settings is None:
-        settings = (GoldenSettings(**{**meta["settings"], "resolution": tuple(meta["settings"]["resolution"])})
+        settings = (GoldenSettings.from_meta(meta)
                     if meta else GoldenSettings())
     tol = Tolerance(**meta["tolerance"]) if meta and "tolerance" in meta else Tolerance()
     golden_dir.mkdir(parents=True, exist_ok=True)
@@ -490,11 +502,10 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
         cells = []
         if fc.golden_rgba is not None and fc.result_rgba is not None and fc.golden_rgba.shape == fc.result_rgba.shape:
             g, r = fc.golden_rgba[..., :3], fc.result_rgba[..., :3]
-            d = np.abs(r.astype(np.float64) - g)
-            rel = tol.failrelative * np.abs(g)
+            d, failing, hard = _failing_pixels(g.astype(np.float64), r.astype(np.float64), tol)
             mask = np.zeros(g.shape, np.uint8)
-            mask[(d > tol.fail + rel).any(-1)] = (255, 0, 0)
-            mask[(d > tol.hardfail + tol.hardfailrelative * np.abs(g)).any(-1)] = (255, 255, 255)
+            mask[failing] = (255, 0, 0)
+            mask[hard] = (255, 255, 255)
             images = {"reference": to_srgb8(g), "result": to_srgb8(r), f"difference x{amplify:g}": to_srgb8(d * amplify),
                       "failing pixels": mask}
             flip_map, flip_mean = perceptual_error(g, r)

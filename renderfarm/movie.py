@@ -132,9 +132,8 @@ def mpeg1_rate(fps: float) -> tuple[Fraction, int, bool]:
     k >= 2 of fps, each frame shown k times (12 -> 24 x2, 10 -> 30 x3, 5 -> 25 x5): timing exact.
     Otherwise the smallest standard rate >= fps (60 above 60 fps) and ffmpeg repeats (or drops)
     frames unevenly: the duration is kept but motion is not evenly timed (exact=False)."""
-    for rate in MPEG1_RATES:
-        if _close(fps, float(rate)):
-            return rate, 1, True
+    if (rate := _as_rate(fps)) in MPEG1_RATES:
+        return rate, 1, True
     for rate in MPEG1_RATES:
         k = round(float(rate) / fps)
         if k >= 2 and _close(float(rate), k * fps):

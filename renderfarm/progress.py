@@ -19,7 +19,8 @@ class Progress:
         self.started = time.monotonic()
         self.last_draw = 0.0
         self.in_progress: list[float] = []
-        self.frame_times: list[float] = []
+        self.rendered = 0  # frames finished in this run and their total seconds (for the ETA)
+        self.render_seconds = 0.0
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
 
     def event(self, kind: str, data: dict[str, Any]) -> None:
@@ -35,7 +36,8 @@ class Progress:
                 self._line(f"{data['skipped']} of {data['total']} frames are current and skipped")
         elif kind == "frame":
             self.done += 1
-            self.frame_times.append(data["seconds"])
+            self.rendered += 1
+            self.render_seconds += data["seconds"]
             if not self.tty and not self.quiet:
                 self._line(f"frame {data['frame']:g} done in {data['seconds']:.2f} s ({self.done}/{self.total})")
         elif kind in ("retry", "failed"):
@@ -52,10 +54,10 @@ class Progress:
         width = 30
         filled = int(width * self.done / max(1, self.total))
         elapsed = time.monotonic() - self.started
-        rendered = len(self.frame_times)
+        rendered = self.rendered
         remaining = self.total - self.done
         eta = elapsed / rendered * remaining if rendered else 0.0
-        per = sum(self.frame_times) / rendered if rendered else 0.0
+        per = self.render_seconds / rendered if rendered else 0.0
         busy = ", ".join(f"{f:g}" for f in sorted(self.in_progress)) or "-"
         text = (f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} frames  "
                 f"ETA {int(eta // 60)}:{int(eta % 60):02d}  {per:.2f} s/frame  rendering {busy}")
