@@ -16,7 +16,7 @@ workers, against 1024-spp references; bench/README.md has the tables and the exp
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,28 +40,14 @@ DEFAULT_PRESET = "final"
 DENOISE_QUALITIES = ("fast", "balanced", "high")  # OIDN's models, fastest first
 
 
-@dataclass(frozen=True, slots=True)
-class ResolvedQuality:
-    """The settings a render uses after the preset and the explicit options are combined."""
-
-    preset: str
-    resolution_scale: float
-    spp: int
-    max_depth: int
-    denoise: bool
-    denoise_quality: str
-
-
 def resolve_quality(preset: str | None = None, *, spp: int | None = None, max_depth: int | None = None,
                     denoise: bool | None = None, denoise_quality: str | None = None,
-                    resolution_given: bool = False) -> ResolvedQuality:
-    """Combine a preset (default `final`) with explicitly given options: each given option
-    replaces the preset's value; an explicit resolution replaces the preset's scale."""
+                    resolution_given: bool = False) -> QualityPreset:
+    """The settings a render uses: a preset (default `final`) with each explicitly given option
+    replacing its value; an explicit resolution replaces the preset's scale (scale 1)."""
     name = preset or DEFAULT_PRESET
     if name not in PRESETS:
         raise ValueError(f"unknown quality preset {name!r}; expected one of {', '.join(PRESETS)}")
-    p = PRESETS[name]
-    return ResolvedQuality(name, 1.0 if resolution_given else p.resolution_scale,
-                           p.spp if spp is None else spp, p.max_depth if max_depth is None else max_depth,
-                           p.denoise if denoise is None else denoise,
-                           p.denoise_quality if denoise_quality is None else denoise_quality)
+    given = {"spp": spp, "max_depth": max_depth, "denoise": denoise, "denoise_quality": denoise_quality,
+             "resolution_scale": 1.0 if resolution_given else None}
+    return replace(PRESETS[name], **{k: v for k, v in given.items() if v is not None})
