@@ -140,6 +140,10 @@ def _ns_label(namespace: str) -> str:
     return f"{namespace}::"
 
 
+# The children an attribute's block accepts (attribute spec `block` -> item roles).
+_BLOCK_ROLES = {"material": ("material",), "object": ("object",), "curve": ("object",), "nurbs": ("object",)}
+
+
 class SceneBuilder(Transformer):
     """The lark callbacks. One instance per parse (it holds the scopes and the symbol table)."""
 
@@ -482,13 +486,10 @@ class SceneBuilder(Transformer):
         for child in body:
             if child.role == "using":
                 continue
-            wanted = {"material": ("material",), "object": ("object",), "curve": ("object",), "nurbs": ("object",)}
-            if spec.block is not None and child.role in wanted[spec.block]:
+            if spec.block is not None and child.role in _BLOCK_ROLES[spec.block]:
                 items.append(child)
             else:
                 self.warn_at(f"{child.keyword} is not accepted inside {head.written}", child, BSDLStructureError)
-        if spec.block is None and body:
-            pass  # already reported above
         return Item("attr", spec.name, head.written, head.loc, tuple(params), items)
 
     def _use_definition(self, head: Head, d: Definition, body: list[Item]) -> Item | None:
@@ -641,17 +642,13 @@ class _Children:
                 what = {"attr": f"attribute {child.keyword}"}.get(role, f"{role} {child.keyword}")
                 self.builder.warn_at(f"{what} is not accepted inside {self.keyword}", child, BSDLStructureError,
                                   hint=_accepts_text(self.keyword, self.accepts, self.attr_specs))
-        if self.max_objects is not None and len(self.objects) > self.max_objects:
-            if self.max_objects == 0:
-                pass
-            else:
-                dropped = self.objects[: -self.max_objects]
-                for obj in dropped:
-                    # Quirk Q13: a second object silently replaced the first in the original.
-                    self.builder.warn_at(f"{self.keyword} holds {self.max_objects} object(s); this one is replaced "
-                                         "by a later one", obj, BSDLStructureError,
-                                      hint="wrap several objects in a list { ... }")
-                self.objects = self.objects[-self.max_objects:]
+        if self.max_objects and len(self.objects) > self.max_objects:  # 0: no limit here
+            for obj in self.objects[: -self.max_objects]:
+                # Quirk Q13: a second object silently replaced the first in the original.
+                self.builder.warn_at(f"{self.keyword} holds {self.max_objects} object(s); this one is replaced "
+                                     "by a later one", obj, BSDLStructureError,
+                                     hint="wrap several objects in a list { ... }")
+            self.objects = self.objects[-self.max_objects:]
 
     def attr(self, name: str) -> Item | None:
         """The last attribute of this name (the last one written wins)."""
@@ -770,10 +767,6 @@ def _material_base(state: _Children) -> dict[str, Any]:
     return {"transform": state.transform, "name": state.name}
 
 
-def _color_attr(state: _Children, name: str, default: n.Vec3) -> n.Vec3:
-    return _attr_value(state, name, default)
-
-
 def _unit_interval(b: SceneBuilder, state: _Children, name: str, default: float) -> float:
     item = state.attr(name)
     if item is None:
@@ -804,24 +797,24 @@ def _constant(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _C
 
 @builds("matte")
 def _matte(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    node = n.Matte(head.written, head.loc, ambient=_color_attr(state, "ambient", (0.0, 0.0, 0.0)),
-                   diffuse=_color_attr(state, "diffuse", (1.0, 0.0, 0.0)), **_material_base(state))
+    node = n.Matte(head.written, head.loc, ambient=_attr_value(state, "ambient", (0.0, 0.0, 0.0)),
+                   diffuse=_attr_value(state, "diffuse", (1.0, 0.0, 0.0)), **_material_base(state))
     return Item("material", node, head.written, head.loc)
 
 
 @builds("phong")
 def _phong(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    node = n.Phong(head.written, head.loc, ambient=_color_attr(state, "ambient", (0.0, 0.0, 0.0)),
-                   diffuse=_color_attr(state, "diffuse", (0.0, 0.0, 0.0)),
-                   specular=_color_attr(state, "specular", (0.0, 0.0, 0.0)),
+    node = n.Phong(head.written, head.loc, ambient=_attr_value(state, "ambient", (0.0, 0.0, 0.0)),
+                   diffuse=_attr_value(state, "diffuse", (0.0, 0.0, 0.0)),
+                   specular=_attr_value(state, "specular", (0.0, 0.0, 0.0)),
                    specpow=_specpow(b, state, 0), **_material_base(state))
     return Item("material", node, head.written, head.loc)
 
 
 @builds("whitted")
 def _whitted(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    node = n.Whitted(head.written, head.loc, ambient=_color_attr(state, "ambient", (0.0, 0.0, 0.0)),
-                     diffuse=_color_attr(state, "diffuse", (0.0, 0.0, 0.0)),
+    node = n.Whitted(head.written, head.loc, ambient=_attr_value(state, "ambient", (0.0, 0.0, 0.0)),
+                     diffuse=_attr_value(state, "diffuse", (0.0, 0.0, 0.0)),
                      reflectivity=_unit_interval(b, state, "reflectivity", 0.0),
                      transparency=_unit_interval(b, state, "transparency", 0.0),
                      refraction_index=_attr_value(state, "refractionIndex", 1.0))
@@ -883,8 +876,8 @@ def _polygonmapper(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, stat
     if state.attr("ambient") is None:
         b.warn("polygonmapper without ambient: the original left it uninitialised; using [0,0,0]", head.where)
     node = n.PolygonMapper(head.written, head.loc, image=image, image_path=path,
-                           ambient=_color_attr(state, "ambient", (0.0, 0.0, 0.0)),
-                           specular=_color_attr(state, "specular", (0.0, 0.0, 0.0)),
+                           ambient=_attr_value(state, "ambient", (0.0, 0.0, 0.0)),
+                           specular=_attr_value(state, "specular", (0.0, 0.0, 0.0)),
                            specpow=_specpow(b, state, 1), reflectivity=_unit_interval(b, state, "reflectivity", 0.0),
                            **fields, **_material_base(state))
     return Item("material", node, head.written, head.loc)

@@ -46,7 +46,7 @@ class Signature:
 
     @property
     def max_count(self) -> int | None:
-        if any(p.repeat in "+*" and p.repeat for p in self.params):
+        if any(p.repeat in ("+", "*") for p in self.params):
             return None
         return len(self.params)
 
