@@ -44,3 +44,18 @@ def test_a_torn_journal_line_is_ignored(tmp_path: Path) -> None:
     assert sorted(again.frames) == ["frame_0.exr", "frame_1.exr"]
     again.close()
     assert sorted(json.loads((tmp_path / MANIFEST_NAME).read_text())["frames"]) == ["frame_0.exr", "frame_1.exr"]
+
+
+def test_the_fingerprinted_versions_are_the_installed_ones(tmp_path: Path, monkeypatch) -> None:
+    """versions() reads wheel folder names (fast, before the workers start); it must agree with
+    importlib.metadata, and fall back to it where no such folder exists."""
+    import importlib.metadata as md
+
+    import renderfarm
+
+    for package in ("mitsuba", "drjit", "pyoidn"):
+        assert renderfarm.versions()[package] == md.version(package)
+    (tmp_path / "mitsuba-0.0.1.dist-info").mkdir()  # a stale copy earlier on the path wins, as it would for imports
+    monkeypatch.setattr("sys.path", [str(tmp_path), "/nonexistent"])
+    assert renderfarm._dist_info_version("mitsuba") == "0.0.1"
+    assert renderfarm._dist_info_version("drjit") is None
