@@ -287,7 +287,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             from .dask_executor import DaskExecutor
 
             executor = DaskExecutor(setup, address=scheduler, local_workers=_cluster_size(scheduler, cluster),
-                                    shared_output=shared_output)
+                                    shared_output=shared_output, recycle_after=recycle_after)
             if not (quiet or log_json):
                 click.echo(f"dask: {scheduler or cluster}, dashboard {executor.dashboard_link or 'not available'}",
                            err=True)
@@ -312,7 +312,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             try:
                 check_available()
             except RenderError:
-                executor.shutdown(cancel=True)
+                executor.shutdown()
                 raise
 
         out_abs = str(out.resolve())
@@ -325,7 +325,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             report = farm.run(frames, fingerprints, manifest, executor, task, force=force, retries=retries,
                               on_event=progress.event)
         except KeyboardInterrupt:
-            executor.shutdown(cancel=True)
+            executor.shutdown()
             progress.close()
             click.echo(f"interrupted: finished frames are kept in {out}; run the same command to resume", err=True)
             sys.exit(130)
@@ -335,8 +335,9 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             click.echo(f"{len(report.rendered)} rendered, {len(report.skipped)} skipped (current), "
                        f"{len(report.failed)} failed, in {report.seconds:.1f} s -> {out}", err=quiet)
         movie_path = None
-        if not no_movie and manifest.done_frames():
-            movie_path = _assemble(out, manifest, quiet or log_json)
+        done = [] if no_movie else manifest.done_frames()
+        if done:
+            movie_path = _assemble(out, done, quiet or log_json)
         if log_json:
             click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
                                    "failed": {str(k): v for k, v in report.failed.items()},
@@ -366,12 +367,13 @@ def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
     return int(n)
 
 
-def _assemble(out, manifest, quiet: bool, settings=None, path=None):  # noqa: ANN001, ANN202
+def _assemble(out: Path, done: list[tuple[float, Path]], quiet: bool, settings=None, path=None):  # noqa: ANN001, ANN202
+    """The movie of the finished frames `done` (Manifest.done_frames) of the output folder `out`."""
     from .movie import MovieSettings, assemble
 
     settings = settings or MovieSettings()
     movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
-    report = assemble(manifest.done_frames(), movie, settings)
+    report = assemble(done, movie, settings)
     if not quiet:
         for note in report.notes:
             click.echo(f"note: {note}", err=True)
@@ -394,10 +396,10 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
     from .movie import MovieSettings
 
     try:
-        manifest = Manifest(Path(out_dir))
-        if not manifest.done_frames():
+        done = Manifest(Path(out_dir)).done_frames()
+        if not done:
             raise RenderError(f"{out_dir}: no finished frames in its manifest")
-        _assemble(Path(out_dir), manifest, False, MovieSettings(fps=fps, format=fmt, exposure=exposure,
+        _assemble(Path(out_dir), done, False, MovieSettings(fps=fps, format=fmt, exposure=exposure,
                                                                 allow_gaps=allow_gaps), output)
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
@@ -431,7 +433,7 @@ def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, 
                 denoiser.close()
         click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
         if not no_movie:
-            _assemble(Path(out_dir), manifest, False)
+            _assemble(Path(out_dir), manifest.done_frames(), False)
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
         sys.exit(2)

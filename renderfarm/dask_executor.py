@@ -13,6 +13,12 @@ output folder before it resolves the frame's Future, so no shared filesystem is 
 A worker that dies mid-frame: the scheduler reschedules the task on another worker; a frame that
 keeps killing workers ends as `distributed.KilledWorker` after the scheduler's
 `allowed-failures`, reported here as `farm.FrameFailed`.
+
+Recycling (Mitsuba leaks across many renders in one process), as for local workers: a worker
+process that has rendered `recycle_after` frames, or grown by `recycle_growth` bytes since its
+first frame, hands its next task back (`distributed.Reschedule`) and closes gracefully, and its
+nanny starts a fresh process. Only then, between frames, so no rendered frame is lost; a worker
+without a nanny cannot restart and goes on rendering.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import shutil
 import tempfile
 import threading
 import time
-from concurrent.futures import CancelledError, Future
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -34,12 +40,14 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from . import RenderError, versions
 from .atomic import atomic_path
 from .farm import FrameFailed
-from .worker import FrameTask, WorkerSetup, render_task_frame, rss_bytes
+from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
 _SCENES: dict[str, tuple[Any, dict]] = {}
 _BACKEND: dict[str, Any] = {}
 _LOCK = threading.Lock()
+# Per worker process: frames rendered, RSS after the first one, whether a restart was asked for.
+_RECYCLING: dict[str, Any] = {"frames": 0, "rss_start": 0, "requested": False}
 
 
 def environment_report(variant: str) -> dict[str, Any]:
@@ -97,8 +105,39 @@ class SceneOnWorker(WorkerPlugin):
             _SCENES.pop(self.key, None)
 
 
-def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bool) -> tuple[dict, bytes | None]:
-    """One frame on a Dask worker: (the record, the EXR bytes or None with shared output)."""
+def _recycle_if_due(recycle_after: int, recycle_growth: int) -> None:
+    """Called before a frame: when this process is due for recycling, ask its nanny for a fresh
+    one and hand the frame back to the scheduler (raises distributed.Reschedule)."""
+    from distributed import Reschedule, get_worker
+
+    with _LOCK:
+        grown = recycle_growth and _RECYCLING["rss_start"] and rss_bytes() - _RECYCLING["rss_start"] > recycle_growth
+        if not (_RECYCLING["frames"] >= recycle_after or grown):
+            return
+        worker = get_worker()
+        if worker.nanny is None:  # nobody could start the replacement: keep this process
+            return
+        first = not _RECYCLING["requested"]
+        _RECYCLING["requested"] = True
+    if first:
+        # The previous frames' results leave the worker as the client collects them; retiring
+        # before that would copy them to another worker (or lose them on a one-worker cluster).
+        deadline = time.monotonic() + 5.0
+        while worker.data and time.monotonic() < deadline:
+            time.sleep(0.01)
+        reason = f"render-anim: recycled after {_RECYCLING['frames']} frames"
+        worker.loop.add_callback(worker.close_gracefully, restart=True, reason=reason)
+    else:
+        time.sleep(0.1)  # handed this frame again while retiring: do not spin the scheduler
+    raise Reschedule()
+
+
+def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bool,
+                recycle: tuple[int, int] = (0, 0)) -> tuple[dict, bytes | None]:
+    """One frame on a Dask worker: (the record, the EXR bytes or None with shared output).
+    `recycle`: (frames, bytes of growth) after which this worker process is replaced; 0 never."""
+    if recycle[0] or recycle[1]:
+        _recycle_if_due(recycle[0] or 1 << 62, recycle[1])
     mi = _mitsuba(setup)
     scene, cache = _scene(key)
     tmp = None if shared_output else tempfile.mkdtemp(prefix="render-anim-")
@@ -109,8 +148,11 @@ def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bo
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    record = result.record(os.getpid(), rss_bytes())
-    return record, data
+    rss = rss_bytes()
+    with _LOCK:
+        _RECYCLING["frames"] += 1
+        _RECYCLING["rss_start"] = _RECYCLING["rss_start"] or rss
+    return result.record(os.getpid(), rss), data
 
 
 class _FrameFuture(Future):
@@ -134,7 +176,8 @@ class DaskExecutor:
     LocalCluster of `local_workers` single-threaded processes on loopback."""
 
     def __init__(self, setup: WorkerSetup, address: str | None = None, local_workers: int | None = None,
-                 shared_output: bool = False, *, scene: Any = None, connect_timeout: float = 30.0) -> None:
+                 shared_output: bool = False, *, scene: Any = None, connect_timeout: float = 30.0,
+                 recycle_after: int = 200, recycle_growth: int = 1 << 30) -> None:
         try:
             import dask
             from distributed import Client, LocalCluster
@@ -146,10 +189,11 @@ class DaskExecutor:
         scene = scene if scene is not None else setup.scene
         self.setup = dataclasses.replace(setup, scene=None)
         self.shared_output = shared_output
+        self.recycle = (recycle_after, recycle_growth)
         self.cluster = None
         self.closed = False
         self.lock = threading.Lock()
-        self.futures: dict[str, tuple[FrameTask, _FrameFuture, Any]] = {}
+        self.futures: dict[str, tuple[FrameTask, _FrameFuture]] = {}  # by Dask key, until resolved
         self._processing: tuple[float, list[float]] = (0.0, [])
         try:
             if local_workers is not None:
@@ -210,11 +254,11 @@ class DaskExecutor:
             if self.closed:
                 raise RenderError("the executor is shut down")
             key = f"render-frame-{task.frame!r}-{os.urandom(6).hex()}"
-            dfut = self.client.submit(render_task, self.scene_key, self.setup, task, self.shared_output, key=key,
-                                      pure=False)
+            dfut = self.client.submit(render_task, self.scene_key, self.setup, task, self.shared_output,
+                                      self.recycle, key=key, pure=False)
             fut = _FrameFuture(dfut)
-            self.futures[key] = (task, fut, dfut)
-        dfut.add_done_callback(lambda d: self._finish(key))
+            self.futures[key] = (task, fut)
+        dfut.add_done_callback(lambda d: self._finish(key, d))
         return fut
 
     def in_progress(self) -> list[float]:
@@ -227,33 +271,28 @@ class DaskExecutor:
         except Exception:  # noqa: BLE001 - the display is best-effort
             busy = set()
         with self.lock:
-            frames = [t.frame for k, (t, _, _) in self.futures.items() if k in busy]
+            frames = [t.frame for k, (t, _) in self.futures.items() if k in busy]
         self._processing = (now, frames)
         return frames
 
-    def shutdown(self, cancel: bool = True) -> None:
+    def shutdown(self) -> None:
+        """Cancel the outstanding frames (after farm.run none are left) and close the client and
+        the local cluster."""
         with self.lock:
             self.closed = True
             outstanding = list(self.futures.values())
-        if cancel:
-            for _, fut, _ in outstanding:
-                fut.cancel()
-        else:
-            for _, fut, _ in outstanding:
-                try:
-                    fut.exception()
-                except CancelledError:
-                    pass
+        for _, fut in outstanding:
+            fut.cancel()
         self._close()
 
     # Results.
 
-    def _finish(self, key: str) -> None:
+    def _finish(self, key: str, dfut: Any) -> None:
         with self.lock:
             entry = self.futures.pop(key, None)
         if entry is None:
             return
-        task, fut, dfut = entry
+        task, fut = entry
         if fut.done():
             return
         try:
@@ -272,6 +311,7 @@ class DaskExecutor:
             if data is not None:
                 with atomic_path(Path(task.out_dir) / record["file"], ".exr.tmp") as tmp:
                     tmp.write_bytes(data)
+            fut.dask_future = None  # the result is here: let the worker drop its copy (and recycle)
             fut.set_result(record)
         except Exception as exc:  # noqa: BLE001 - the frame's Future carries every failure
             if not fut.done():
@@ -285,7 +325,7 @@ class DaskExecutor:
         if isinstance(exc, KilledWorker):
             return FrameFailed(f"frame {task.frame:g} killed every Dask worker that tried it "
                                f"(distributed.KilledWorker: {exc})")
-        return exc if isinstance(exc, FrameFailed) else FrameFailed(f"{type(exc).__name__}: {exc}")
+        return exc if isinstance(exc, FrameFailed) else FrameFailed(describe_error(exc))
 
     def _close(self) -> None:
         try:

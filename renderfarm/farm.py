@@ -100,13 +100,13 @@ class LocalExecutor:
         with self.lock:
             return [w.tasks[0][0].frame for w in self.workers if w.tasks]
 
-    def shutdown(self, cancel: bool = True) -> None:
+    def shutdown(self) -> None:
+        """Stop every worker; frames still queued are cancelled (after farm.run none are left)."""
         with self.lock:
             self.closed = True
-            if cancel:
-                while self.queue:
-                    _, fut = self.queue.popleft()
-                    fut.cancel()
+            while self.queue:
+                _, fut = self.queue.popleft()
+                fut.cancel()
         self._wake()
         if self.thread.is_alive():
             self.thread.join(timeout=30)
@@ -209,7 +209,7 @@ class LocalExecutor:
     def _handle(self, w: _Worker, message: tuple) -> None:
         kind = message[0]
         if kind == "ready":
-            w.ready, w.rss, w.rss_ready = True, message[2], message[2]
+            w.ready, w.rss, w.rss_ready = True, message[1], message[1]
             return
         if kind == "setup-error":
             with self.lock:
@@ -222,7 +222,7 @@ class LocalExecutor:
         if kind == "done":
             fut.set_result(message[1])
         else:
-            fut.set_exception(FrameFailed(message[2]))
+            fut.set_exception(FrameFailed(message[1]))
         if w.done >= self.recycle_after or self._grown(w):
             w.retiring = True
         if w.retiring and not w.tasks:

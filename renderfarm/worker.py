@@ -58,8 +58,24 @@ def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, varia
                         motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
 
 
+def describe_error(exc: BaseException) -> str:
+    """An error as the user reads it: our own errors (bad input, I/O) by their message; anything
+    else, an internal fault, also says where it was raised, for the bug report (no traceback)."""
+    from bsdl.errors import BSDLError
+
+    from . import RenderError
+
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, (RenderError, BSDLError)) or exc.__traceback__ is None:
+        return text
+    where = traceback.extract_tb(exc.__traceback__)[-1]
+    return f"{text} (raised at {Path(where.filename).name}:{where.lineno} in {where.name})"
+
+
 def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
-    """The worker's main loop: one message in (a FrameTask or None to stop), one message out."""
+    """The worker's main loop: one message in (a FrameTask or None to stop), one message out:
+    ("ready", rss) or ("setup-error", text) once, then ("done", record, rss) or ("error", text,
+    rss) per frame."""
     try:
         from bsdl.parser import parse
 
@@ -69,9 +85,9 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
         mi = backend.activate(choice, setup.threads)
         scene = setup.scene if setup.scene is not None else parse(setup.scene_path, preprocessor=setup.preprocessor)
         cache: dict = {}
-        conn.send(("ready", os.getpid(), rss_bytes()))
+        conn.send(("ready", rss_bytes()))
     except BaseException as exc:  # noqa: BLE001 - report any set-up failure to the parent
-        conn.send(("setup-error", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
+        conn.send(("setup-error", describe_error(exc)))
         return
     while True:
         task = conn.recv()
@@ -82,4 +98,4 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
             rss = rss_bytes()
             conn.send(("done", result.record(os.getpid(), rss), rss))
         except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
-            conn.send(("error", task.frame, f"{type(exc).__name__}: {exc}", traceback.format_exc(), rss_bytes()))
+            conn.send(("error", describe_error(exc), rss_bytes()))

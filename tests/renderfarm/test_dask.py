@@ -209,3 +209,21 @@ def test_a_worker_with_other_versions_is_refused() -> None:
     message = str(err.value)
     assert "tcp://10.0.0.2:4000" in message and "mitsuba 0.0.1" in message and "no libLLVM" in message
     assert "10.0.0.1" not in message
+
+
+def test_dask_workers_are_recycled_between_frames(tmp_path: Path) -> None:
+    """--recycle-after on a Dask cluster: a worker process renders at most that many frames, then
+    hands its next frame back and its nanny starts a fresh process; no frame fails or is lost,
+    even with a single worker (whose finished frames have nowhere else to go)."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    r = cli(str(scene), "--frames", "0:5", "--spp", "2", "--cluster", "local:1", "--recycle-after", "2",
+            "--out", str(out), "--no-movie", "--log-json")
+    assert r.returncode == 0, r.stderr
+    events = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
+    assert sorted(events[-1]["rendered"]) == [0.0, 1.0, 2.0, 3.0, 4.0] and not events[-1]["failed"]
+    per_pid: dict[int, int] = {}
+    for e in events:
+        if e["event"] == "frame":
+            per_pid[e["pid"]] = per_pid.get(e["pid"], 0) + 1
+    assert sorted(per_pid.values()) == [1, 2, 2], per_pid

@@ -249,3 +249,22 @@ def test_a_fallback_material_is_warned_once_per_run(tmp_path: Path) -> None:
             "--no-movie", "--quiet", "--no-denoise")
     assert r.returncode == 0, r.stderr
     assert r.stderr.count("shader programs are not supported yet") == 1 and "Traceback" not in r.stderr
+
+
+def test_a_frame_error_names_an_internal_fault_by_its_place_not_a_traceback() -> None:
+    from renderfarm import RenderError
+    from renderfarm.worker import describe_error
+
+    def fault() -> None:
+        {}["missing"]  # noqa: B018 - the internal fault under test
+
+    try:
+        fault()
+    except KeyError as exc:
+        text = describe_error(exc)
+    assert text.startswith("KeyError: 'missing' (raised at test_farm.py:") and text.endswith("in fault)")
+    assert "Traceback" not in text
+    try:
+        raise RenderError("the scene has no camera")
+    except RenderError as exc:
+        assert describe_error(exc) == "RenderError: the scene has no camera"
