@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test test-all demo bench lint format gallery clean
+.PHONY: setup bytecode test test-all demo bench lint format gallery clean
 
 setup: $(STAMP)
 
@@ -20,21 +20,27 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -c pass
 	touch $(STAMP)
 
-test: setup
+# Bytecode for our own packages, compiled ahead: an editable install compiles nothing, and where
+# PYTHONDONTWRITEBYTECODE is set (as on this machine, and in many containers) every command would
+# compile the ~12k lines again: 0.11 s of each render's start-up. Cheap when up to date.
+bytecode: setup
+	$(BIN)/python -m compileall -q bsdl materials renderfarm
+
+test: bytecode
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
-test-all: setup
+test-all: bytecode
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m ''
 
 # The main job with its defaults: the swing's animation window (one 24-frame cycle) into render/swing/.
-demo: setup
+demo: bytecode
 	$(BIN)/render-anim scenes/swing.bsdl3
 
 gallery: setup
 	$(BIN)/python -m renderfarm.gallery --out render/gallery.png
 
 # Measurements for bench/README.md (a few minutes; nothing is asserted).
-bench: setup
+bench: bytecode
 	$(BIN)/python bench/parse.py --pcpp
 	$(BIN)/python bench/pose.py
 	$(BIN)/python bench/render.py

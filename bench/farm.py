@@ -87,11 +87,12 @@ def _timeline(commands: list[list[str]], env: dict | None = None) -> Timeline:
                     max(at for at, _ in frames), dict(per_process))
 
 
-def run(scene: Path, frames: int, workers: int, size: int, spp: int, extra: list[str] | None = None) -> Timeline:
+def run(scene: Path, frames: int, workers: int, size: int, spp: int, extra: list[str] | None = None,
+        threads: int = 1) -> Timeline:
     """render-anim itself, through its CLI."""
     with tempfile.TemporaryDirectory() as tmp:
         return _timeline([[sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", f"0:{frames / 2!r}:0.5",
-                           "--resolution", f"{size}x{size}", "--spp", str(spp), "--workers", str(workers), "--out",
+                           "--resolution", f"{size}x{size}", "--spp", str(spp), "--workers", str(workers), "--threads", str(threads), "--out",
                            str(Path(tmp) / "out"), "--no-movie", "--no-denoise", "--log-json", *(extra or [])]])
 
 
@@ -101,7 +102,7 @@ def run(scene: Path, frames: int, workers: int, size: int, spp: int, extra: list
 PLAIN = r"""
 import json, os, pickle, sys, time, numpy as np
 import drjit as dr, mitsuba as mi, OpenEXR
-mi.set_variant("llvm_ad_rgb"); dr.set_thread_count(1)
+mi.set_variant("llvm_ad_rgb"); dr.set_thread_count(int(sys.argv[3]))
 from materials.plugins import register_plugins
 register_plugins()
 def mesh(name, spec):
@@ -129,8 +130,9 @@ for i, (desc, seed, spp) in enumerate(pickle.load(open(sys.argv[1], "rb"))):
 """
 
 
-def plain(scene_path: Path, frames: int, workers: int, size: int, spp: int) -> Timeline:
-    """`workers` plain Mitsuba script processes rendering the frames between them."""
+def plain(scene_path: Path, frames: int, workers: int, size: int, spp: int, threads: int = 1) -> Timeline:
+    """`workers` plain Mitsuba script processes of `threads` render threads rendering the frames
+    between them."""
     import pickle
 
     from bsdl.parser import parse
@@ -154,12 +156,13 @@ def plain(scene_path: Path, frames: int, workers: int, size: int, spp: int) -> T
                 pickle.dump(jobs, fh)
         llvm = backend.choose("llvm_ad_rgb").llvm_path
         env = {**os.environ, **({"DRJIT_LIBLLVM_PATH": llvm} if llvm else {}), "PYTHONPATH": str(ROOT)}
-        return _timeline([[sys.executable, "-c", PLAIN, f"{tmp}/jobs{w}.pkl", tmp] for w in range(workers)], env)
+        return _timeline([[sys.executable, "-c", PLAIN, f"{tmp}/jobs{w}.pkl", tmp, str(threads)] for w in range(workers)], env)
 
 
 def _medians(runs: list[Timeline], workers: int) -> dict[str, float]:
     """Medians over runs: wall, the ideal (sum of frame seconds / workers), the overhead over it,
     start-up, steady-state overhead and the end."""
+
     def median(of) -> float:  # noqa: ANN001 - Timeline -> float
         return statistics.median(of(r) for r in runs)
 
@@ -178,17 +181,17 @@ def main() -> None:
     args = ap.parse_args()
     scene = Path(args.scene) if args.scene.endswith(".bsdl3") else CORPUS / f"{args.scene}.bsdl3"
     print(f"{scene.name}, {args.frames} frames at 256x256, 16 spp, medians of {args.repeats} runs (seconds)\n")
-    print("| workers | wall | frames / workers | overhead | start-up | steady | end "
+    print("| workers x threads | wall | frames / workers | overhead | start-up | steady | end "
           "| plain wall | plain frames / workers | plain overhead | plain start-up | vs plain |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for workers in (1, 2):
+    for workers, threads in ((1, 1), (2, 1), (1, 2)):
         ours, base = [], []
         for _ in range(args.repeats):
-            ours.append(run(scene, args.frames, workers, 256, 16))
-            base.append(plain(scene, args.frames, workers, 256, 16))
+            ours.append(run(scene, args.frames, workers, 256, 16, threads=threads))
+            base.append(plain(scene, args.frames, workers, 256, 16, threads))
 
         o, b = _medians(ours, workers), _medians(base, workers)
-        print(f"| {workers} | {o['wall']:.2f} | {o['ideal']:.2f} | {100 * o['overhead']:+.1f} % | {o['startup']:.2f} "
+        print(f"| {workers} x {threads} | {o['wall']:.2f} | {o['ideal']:.2f} | {100 * o['overhead']:+.1f} % | {o['startup']:.2f} "
               f"| {100 * o['steady']:+.2f} % | {o['ending']:.2f} | {b['wall']:.2f} | {b['ideal']:.2f} "
               f"| {100 * b['overhead']:+.1f} % | {b['startup']:.2f} | {100 * (o['wall'] / b['wall'] - 1):+.1f} % |")
         sys.stdout.flush()

@@ -223,7 +223,7 @@ def _fmt(v) -> str:  # noqa: ANN001
 @click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
               help="Shutter interval in frames (with --motion-blur).")
 @click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers.")
-@click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: one per core).")
+@click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: cores / --threads).")
 @click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker.")
 @click.option("--force", is_flag=True, help="Re-render frames even if they are current.")
 @click.option("--retries", type=click.IntRange(0), default=2, show_default=True,
@@ -280,7 +280,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         farm.cleanup_partial_files(out)
         run_fp = {"variant": choice.variant, "motion_blur": motion_blur,
                   "shutter": shutter if motion_blur > 1 else None, "versions": versions()}
-        count = workers or farm.default_workers()
+        count = workers or farm.default_workers(threads)
         setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads,
                             scene=parsed)
         if scheduler or cluster:

@@ -339,13 +339,15 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
     return report
 
 
-def default_workers() -> int:
-    """One single-threaded worker per core: 2 processes x 1 thread beat 1 x 2 by about 10% on
-    this machine's 2 cores in llvm (mitsuba-notes 6)."""
+def default_workers(threads: int = 1) -> int:
+    """As many workers as the cores this process may use hold `threads` render threads each: one
+    single-threaded worker per core by default, since 2 processes x 1 thread beat 1 x 2 by 12 %
+    on this machine's 2 cores (bench/farm.py: 4.89 s against 5.55 s for 48 frames)."""
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+        cores = os.cpu_count() or 1
+    return max(1, cores // max(1, threads))
 
 
 def cleanup_partial_files(folder: Path) -> int:

@@ -268,3 +268,10 @@ def test_a_frame_error_names_an_internal_fault_by_its_place_not_a_traceback() ->
         raise RenderError("the scene has no camera")
     except RenderError as exc:
         assert describe_error(exc) == "RenderError: the scene has no camera"
+
+
+def test_the_default_worker_count_fills_the_cores_with_render_threads(monkeypatch) -> None:
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 4, 5, 6, 7})
+    assert farm.default_workers() == 8
+    assert farm.default_workers(2) == 4 and farm.default_workers(3) == 2
+    assert farm.default_workers(16) == 1  # never none
