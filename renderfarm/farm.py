@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
@@ -266,6 +266,9 @@ class LocalExecutor:
         self._stop(w, kill=True)
 
 
+SCAN_SLICE = 0.05  # seconds of checking frames against the manifest between recording finished ones
+
+
 @dataclass(slots=True)
 class FarmReport:
     rendered: list[float] = field(default_factory=list)
@@ -276,22 +279,21 @@ class FarmReport:
     render_seconds: float = 0.0
 
 
-def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest, executor: LocalExecutor,
+def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manifest, executor: LocalExecutor,
         make_task: Callable[[float], FrameTask], *, force: bool = False, retries: int = 2,
         on_event: Callable[[str, dict], None] | None = None) -> FarmReport:
     """Render the frames that are missing or stale (or all with `force`) through `executor`,
     recording each finished frame in the manifest as soon as it is written. A frame whose worker
-    dies is retried on a fresh worker up to `retries` times, then reported as failed."""
+    dies is retried on a fresh worker up to `retries` times, then reported as failed.
+
+    The frames are checked against the manifest in slices of SCAN_SLICE seconds between which
+    finished frames are recorded: the first stale frames render while later ones are still
+    fingerprinted. The "plan" event (how many are current) comes when all are checked."""
     report = FarmReport()
     started = time.perf_counter()
     emit = on_event or (lambda kind, data: None)
-    todo = []
-    for f in frames:
-        if not force and manifest.is_current(frame_filename(f), fingerprints[f]):
-            report.skipped.append(f)
-        else:
-            todo.append(f)
-    emit("plan", {"total": len(frames), "todo": len(todo), "skipped": len(report.skipped)})
+    unchecked = iter(frames)
+    scanning, todo = True, 0
     attempts: dict[float, int] = {}
     pending: dict[Future, float] = {}
     # Finished futures arrive here from their done callbacks: waiting costs nothing per pending
@@ -303,14 +305,30 @@ def run(frames: list[float], fingerprints: dict[float, str], manifest: Manifest,
         pending[fut] = f
         fut.add_done_callback(finished.put)
 
-    for f in todo:
-        submit(f)
+    def scan_slice() -> bool:
+        """Check frames for SCAN_SLICE seconds, submitting the stale ones; False when all are."""
+        nonlocal todo
+        until = time.perf_counter() + SCAN_SLICE
+        for f in unchecked:
+            if not force and manifest.is_current(frame_filename(f), fingerprints[f]):
+                report.skipped.append(f)
+            else:
+                todo += 1
+                submit(f)
+            if time.perf_counter() > until:
+                return True
+        emit("plan", {"total": len(frames), "todo": todo, "skipped": len(report.skipped)})
+        return False
+
     try:
-        while pending:
+        while scanning or pending:
+            if scanning:
+                scanning = scan_slice()
             try:  # wakes as soon as a frame finishes; otherwise ticks the progress display
-                done_now = [finished.get(timeout=0.05)]
+                done_now = [finished.get(timeout=0.05) if not scanning else finished.get_nowait()]
             except queue.Empty:
-                emit("tick", {"in_progress": executor.in_progress()})
+                if not scanning:
+                    emit("tick", {"in_progress": executor.in_progress()})
                 continue
             while not finished.empty():
                 done_now.append(finished.get_nowait())
@@ -362,16 +380,39 @@ def cleanup_partial_files(folder: Path) -> int:
     return count
 
 
-def frame_fingerprints(scene, frames: list[float], settings: RenderSettings, variant: str, base_seed: int,  # noqa: ANN001
-                       run: dict[str, Any]) -> dict[float, str]:
-    """Each frame's fingerprint: its posed-scene hash (cheap with the pose plan), the settings it
-    renders with (render.frame_settings: its seed, the variant's BSDFs) and what else the run
-    fixes (`run`: variant, motion blur, versions)."""
-    from bsdl.pose import pose
+class FrameFingerprints(Mapping):
+    """Each frame's fingerprint, computed when first asked for (then kept): its posed-scene hash
+    (cheap with the pose plan), the settings it renders with (render.frame_settings: its seed,
+    the variant's BSDFs) and what else the run fixes (`run`: variant, motion blur, versions).
+    Lazy, so that farm.run hands out the first frames before the last ones are posed (a long
+    animation's 43,200 frames take 15 s to fingerprint)."""
 
-    cache: dict = {}
-    out = {}
-    for f in frames:
-        posed = pose(scene, f, compat=settings.compat, cache=cache)
-        out[f] = fingerprint(posed.hash, {**frame_settings(scene, f, settings, variant, base_seed).fingerprint(), **run})
-    return out
+    def __init__(self, scene, frames: list[float], settings: RenderSettings, variant: str,  # noqa: ANN001
+                 base_seed: int, run: dict[str, Any]) -> None:
+        self.scene, self.frames, self.settings = scene, frames, settings
+        self.variant, self.base_seed, self.run = variant, base_seed, run
+        self._known: dict[float, str] = {}
+        self._pose_cache: dict = {}
+
+    def __getitem__(self, frame: float) -> str:
+        fp = self._known.get(frame)
+        if fp is None:
+            from bsdl.pose import pose
+
+            posed = pose(self.scene, frame, compat=self.settings.compat, cache=self._pose_cache)
+            fp = self._known[frame] = fingerprint(posed.hash, {
+                **frame_settings(self.scene, frame, self.settings, self.variant, self.base_seed).fingerprint(),
+                **self.run})
+        return fp
+
+    def __iter__(self) -> Iterator[float]:
+        return iter(self.frames)
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+
+def frame_fingerprints(scene, frames: list[float], settings: RenderSettings, variant: str, base_seed: int,  # noqa: ANN001
+                       run: dict[str, Any]) -> FrameFingerprints:
+    """The frames' fingerprints (FrameFingerprints: computed as they are asked for)."""
+    return FrameFingerprints(scene, frames, settings, variant, base_seed, run)

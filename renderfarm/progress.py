@@ -30,8 +30,8 @@ class Progress:
                 print(json.dumps({"event": kind, **{k: v for k, v in data.items() if k != "in_progress"}},
                                  default=str), flush=True)
             return
-        if kind == "plan":
-            self.done = data["skipped"]
+        if kind == "plan":  # comes once all frames are checked, perhaps after the first finished ones
+            self.done += data["skipped"]
             if data["skipped"] and not self.quiet:
                 self._line(f"{data['skipped']} of {data['total']} frames are current and skipped")
         elif kind == "frame":

@@ -275,3 +275,34 @@ def test_the_default_worker_count_fills_the_cores_with_render_threads(monkeypatc
     assert farm.default_workers() == 8
     assert farm.default_workers(2) == 4 and farm.default_workers(3) == 2
     assert farm.default_workers(16) == 1  # never none
+
+
+def test_the_first_frames_render_while_later_ones_are_still_checked(tmp_path: Path) -> None:
+    """farm.run checks frames against the manifest in slices: with slow fingerprints (a long
+    animation), frames are handed out and recorded before the last ones are fingerprinted, and
+    the plan (how many were current) follows once all are checked."""
+    from concurrent.futures import Future
+    from types import SimpleNamespace
+
+    frames = [float(i) for i in range(400)]
+
+    class SlowFingerprints(dict):
+        def __getitem__(self, frame: float) -> str:
+            time.sleep(0.001)  # ~0.4 s for all: several scan slices
+            return "fp"
+
+    class Immediate:  # an executor whose frames finish as they are submitted
+        def submit(self, task: SimpleNamespace) -> Future:
+            fut: Future = Future()
+            fut.set_result({"file": frame_filename(task.frame), "seed": 1, "seconds": 0.0})
+            return fut
+
+        def in_progress(self) -> list[float]:
+            return []
+
+    events: list[str] = []
+    report = farm.run(frames, SlowFingerprints(), Manifest(tmp_path), Immediate(), lambda f: SimpleNamespace(frame=f),
+                      on_event=lambda kind, data: events.append(kind))
+    assert sorted(report.rendered) == frames and events.count("frame") == 400
+    assert events.index("frame") < events.index("plan") < len(events) - 1  # recorded while checking
+    assert len(Manifest(tmp_path).frames) == 400
