@@ -230,6 +230,8 @@ def _fmt(v) -> str:  # noqa: ANN001
               help="Retries of a frame whose worker died.")
 @click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
               help="Frames a worker renders before it is replaced.")
+@click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
+              help="RSS growth in MiB since a worker started up after which it is replaced (0: never).")
 @click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
 @click.option("--quiet", is_flag=True, help="No progress display.")
 @click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output.")
@@ -243,7 +245,7 @@ def _fmt(v) -> str:  # noqa: ANN001
 def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: str, spp: int | None,
            resolution: str | None, variant: str, max_depth: int | None, denoise: bool | None,
            denoise_quality: str | None, time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
-           threads: int, force: bool, retries: int, recycle_after: int, no_movie: bool, quiet: bool, log_json: bool,
+           threads: int, force: bool, retries: int, recycle_after: int, recycle_growth: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
     from bsdl.info import animation_window
@@ -287,14 +289,16 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             from .dask_executor import DaskExecutor
 
             executor = DaskExecutor(setup, address=scheduler, local_workers=_cluster_size(scheduler, cluster),
-                                    shared_output=shared_output, recycle_after=recycle_after)
+                                    shared_output=shared_output, recycle_after=recycle_after,
+                                    recycle_growth=recycle_growth << 20)
             if not (quiet or log_json):
                 click.echo(f"dask: {scheduler or cluster}, dashboard {executor.dashboard_link or 'not available'}",
                            err=True)
         else:
             if shared_output:
                 raise RenderError("--shared-output applies only with --scheduler or --cluster")
-            executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after)
+            executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after,
+                                          recycle_growth=recycle_growth << 20)
             # Workers boot (Python, Mitsuba, the scene) while the fingerprints are computed here;
             # frames already recorded as done probably need no worker at all.
             unrecorded = sum(1 for f in frames if frame_filename(f) not in manifest.frames

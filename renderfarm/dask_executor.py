@@ -15,8 +15,8 @@ keeps killing workers ends as `distributed.KilledWorker` after the scheduler's
 `allowed-failures`, reported here as `farm.FrameFailed`.
 
 Recycling (Mitsuba leaks across many renders in one process), as for local workers: a worker
-process that has rendered `recycle_after` frames, or grown by `recycle_growth` bytes since its
-first frame, hands its next task back (`distributed.Reschedule`) and closes gracefully, and its
+process that has rendered `recycle_after` frames, or grown by `recycle_growth` bytes since it
+was set up, hands its next task back (`distributed.Reschedule`) and closes gracefully, and its
 nanny starts a fresh process. Only then, between frames, so no rendered frame is lost; a worker
 without a nanny cannot restart and goes on rendering.
 """
@@ -46,7 +46,7 @@ from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, r
 _SCENES: dict[str, tuple[Any, dict]] = {}
 _BACKEND: dict[str, Any] = {}
 _LOCK = threading.Lock()
-# Per worker process: frames rendered, RSS after the first one, whether a restart was asked for.
+# Per worker process: frames rendered, RSS once set up, whether a restart was asked for.
 _RECYCLING: dict[str, Any] = {"frames": 0, "rss_start": 0, "requested": False}
 
 
@@ -139,6 +139,8 @@ def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bo
     if recycle[0] or recycle[1]:
         _recycle_if_due(recycle[0] or 1 << 62, recycle[1])
     mi = _mitsuba(setup)
+    with _LOCK:  # growth counts from here, the worker set up, as for local workers
+        _RECYCLING["rss_start"] = _RECYCLING["rss_start"] or rss_bytes()
     scene, cache = _scene(key)
     tmp = None if shared_output else tempfile.mkdtemp(prefix="render-anim-")
     try:
@@ -148,11 +150,9 @@ def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bo
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    rss = rss_bytes()
     with _LOCK:
         _RECYCLING["frames"] += 1
-        _RECYCLING["rss_start"] = _RECYCLING["rss_start"] or rss
-    return result.record(os.getpid(), rss), data
+    return result.record(os.getpid(), rss_bytes()), data
 
 
 class _FrameFuture(Future):

@@ -306,3 +306,16 @@ def test_the_first_frames_render_while_later_ones_are_still_checked(tmp_path: Pa
     assert sorted(report.rendered) == frames and events.count("frame") == 400
     assert events.index("frame") < events.index("plan") < len(events) - 1  # recorded while checking
     assert len(Manifest(tmp_path).frames) == 400
+
+
+def test_workers_are_recycled_after_memory_growth(tmp_path: Path) -> None:
+    """--recycle-growth: a worker whose RSS grew past the limit since its start-up takes no new
+    frame and is replaced; with a 1-byte limit every worker renders at most the frame it had
+    prefetched besides its first."""
+    frames = [float(f) for f in range(4)]
+    pids: list[int] = []
+    report, _ = run_in_process(tmp_path, frames, RenderSettings(spp=4, resolution=(16, 16)), 1,
+                               lambda executor: lambda kind, data: pids.append(data["pid"]) if kind == "frame" else None,
+                               recycle_growth=1)
+    assert sorted(report.rendered) == frames
+    assert len(set(pids)) >= 2 and max(pids.count(p) for p in set(pids)) <= 2
