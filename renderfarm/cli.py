@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -252,6 +253,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
     from bsdl.pose import pose
 
     from . import backend, farm
+    from .folderlock import output_lock
     from .frames import parse_frames
     from .manifest import Manifest
     from .progress import Progress
@@ -263,6 +265,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
     parsed = _parse(scene, strict, preprocessor)  # fail fast, before any worker starts
     if not log_json:
         _print_warnings(parsed)
+    held = contextlib.ExitStack()  # the output folder's lock, from before the manifest is read to the end
     try:
         if frames_spec is None:
             window = animation_window(parsed)
@@ -278,6 +281,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         if choice.warning:
             click.echo(f"warning: {choice.warning}", err=True)
         out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
+        held.enter_context(output_lock(out))
         manifest = Manifest(out, str(Path(scene).resolve()))
         farm.cleanup_partial_files(out)
         run_fp = {"variant": choice.variant, "motion_blur": motion_blur,
@@ -358,6 +362,8 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         sys.exit(2)
     except bsdl.BSDLError as err:
         _fail(err)
+    finally:
+        held.close()
 
 
 def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
@@ -419,25 +425,28 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
 def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, no_movie: bool) -> None:
     """Denoise OUT_DIR's frames again from the raw, albedo and normal layers they keep."""
     from .denoise import Denoiser, redenoise_exr
+    from .folderlock import output_lock
     from .frames import parse_frames
     from .manifest import Manifest
 
     try:
-        manifest = Manifest(Path(out_dir))
-        wanted = None if frames_spec is None else set(parse_frames(frames_spec))
-        frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
-        if not frames:
-            raise RenderError(f"{out_dir}: no finished frames to denoise" + (f" in {frames_spec}" if frames_spec else ""))
-        denoisers: dict[str, Denoiser] = {}
-        try:
-            for _, path in frames:
-                redenoise_exr(path, denoisers, denoise_quality)
-        finally:
-            for denoiser in denoisers.values():
-                denoiser.close()
-        click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
-        if not no_movie:
-            _assemble(Path(out_dir), manifest.done_frames(), False)
+        with output_lock(Path(out_dir)):  # a render into the folder would rewrite the same frames
+            manifest = Manifest(Path(out_dir))
+            wanted = None if frames_spec is None else set(parse_frames(frames_spec))
+            frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
+            if not frames:
+                raise RenderError(f"{out_dir}: no finished frames to denoise"
+                                  + (f" in {frames_spec}" if frames_spec else ""))
+            denoisers: dict[str, Denoiser] = {}
+            try:
+                for _, path in frames:
+                    redenoise_exr(path, denoisers, denoise_quality)
+            finally:
+                for denoiser in denoisers.values():
+                    denoiser.close()
+            click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
+            if not no_movie:
+                _assemble(Path(out_dir), manifest.done_frames(), False)
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
         sys.exit(2)

@@ -319,3 +319,28 @@ def test_workers_are_recycled_after_memory_growth(tmp_path: Path) -> None:
                                recycle_growth=1)
     assert sorted(report.rendered) == frames
     assert len(set(pids)) >= 2 and max(pids.count(p) for p in set(pids)) <= 2
+
+
+def test_a_second_render_into_a_busy_folder_stops_at_once(tmp_path: Path) -> None:
+    """While a render holds the output folder, another one into it (which would delete the
+    first one's partial frames and fold a stale manifest over its records) fails with the
+    holder's pid and touches nothing; once the holder is gone, even killed, the folder is free."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time; from pathlib import Path; from renderfarm.folderlock import output_lock\n"
+        f"with output_lock(Path({str(out)!r})):\n    print('held', flush=True); time.sleep(120)")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        (out / ".frame_+000000.000000.exr.tmp").write_bytes(b"the holder's frame, half written")
+        r = cli(str(scene), "--frames", "0:2", "--spp", "2", "--out", str(out), "--no-movie")
+        assert r.returncode == 2 and f"in use by render-anim (pid {holder.pid}" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+        assert sorted(p.name for p in out.iterdir()) == [".frame_+000000.000000.exr.tmp", ".render-anim.lock"]
+    finally:
+        holder.kill()  # SIGKILL: the kernel drops its lock
+        holder.wait()
+    r = cli(str(scene), "--frames", "0:2", "--spp", "2", "--out", str(out), "--no-movie")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == [frame_filename(0.0), frame_filename(1.0)]
