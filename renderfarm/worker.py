@@ -72,10 +72,29 @@ def describe_error(exc: BaseException) -> str:
     return f"{text} (raised at {Path(where.filename).name}:{where.lineno} in {where.name})"
 
 
+def _exit_with_parent() -> None:
+    """Have Linux SIGKILL this worker when the process that started it dies: a main process
+    that is killed (SIGTERM, SIGKILL, out of memory) must not leave workers rendering the frames
+    they hold for nobody. Its journal already holds every finished frame; the next run cleans up
+    a frame killed mid-write."""
+    import ctypes
+    import multiprocessing
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the worker ends at its next read instead
+        return
+    parent = multiprocessing.parent_process()
+    if parent is not None and os.getppid() != parent.pid:  # the parent died before the prctl
+        os._exit(1)
+
+
 def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
     """The worker's main loop: one message in (a FrameTask or None to stop), one message out:
     ("ready", rss) or ("setup-error", text) once, then ("done", record, rss) or ("error", text,
     rss) per frame."""
+    _exit_with_parent()
     try:
         from bsdl.parser import parse
 

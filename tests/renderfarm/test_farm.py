@@ -344,3 +344,49 @@ def test_a_second_render_into_a_busy_folder_stops_at_once(tmp_path: Path) -> Non
     r = cli(str(scene), "--frames", "0:2", "--spp", "2", "--out", str(out), "--no-movie")
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.glob("*.exr")) == [frame_filename(0.0), frame_filename(1.0)]
+
+
+def test_killing_the_main_process_takes_its_workers_along(tmp_path: Path) -> None:
+    """SIGKILL the main process while its workers render long frames: they die with it at once
+    (instead of rendering the frames they hold for nobody), and a re-run renders everything."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:2", "--spp", "4096", "--resolution",
+            "96x96", "--workers", "2", "--out", str(out), "--no-movie", "--quiet"]  # frames of several seconds
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: set[int] = set()
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline:
+            workers = _children(proc.pid)
+            time.sleep(0.05)
+        time.sleep(1.0)  # both are set up and rendering
+    finally:
+        proc.kill()
+        proc.wait()
+    assert len(workers) == 2
+    deadline = time.monotonic() + 2.0
+    while workers and time.monotonic() < deadline:
+        workers = {p for p in workers if _proc_state(p) not in ("gone", "Z")}
+        time.sleep(0.05)
+    assert not workers, f"workers {workers} outlived their main process"
+    r = cli(str(scene), "--frames", "0:2", "--spp", "4", "--resolution", "96x96", "--out", str(out), "--no-movie")
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob(".*.tmp")) and len(list(out.glob("*.exr"))) == 2
+
+
+def _children(pid: int) -> set[int]:
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out |= {int(c) for c in (task / "children").read_text().split()}
+        except OSError:
+            pass
+    return out
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return "gone"
