@@ -3,10 +3,12 @@ time taken and status.
 
 Two files: `manifest.json`, a snapshot written atomically, and `manifest.journal`, one JSON line
 per frame recorded since, appended and fsynced as each frame finishes. Loading replays the
-journal over the snapshot; every COMPACT_EVERY records (and when a run ends) the snapshot is
-rewritten and the journal emptied. Recording a frame therefore costs one short fsynced append
-whatever the length of the run (rewriting the whole snapshot per frame cost 28 ms at 1,000
-frames and 215 ms at 10,000, more than a frame takes). An interrupted run (Ctrl-C, kill, power
+journal over the snapshot; when the journal holds COMPACT_EVERY records or a quarter of the
+frames, whichever is more (and when a run ends), the snapshot is rewritten and the journal
+emptied. Recording a frame therefore costs one short fsynced append whatever the length of the
+run (rewriting the whole snapshot per frame cost 28 ms at 1,000 frames and 215 ms at 10,000,
+more than a frame takes), and the snapshots stay a fixed share of it (every 256 frames, 86,400
+frames would have rewritten 20 MB 337 times, 1.6 s each). An interrupted run (Ctrl-C, kill, power
 loss) never leaves the manifest corrupt and never forgets a finished frame: a torn last journal
 line is ignored (at worst that one frame renders again).
 """
@@ -96,7 +98,7 @@ class Manifest:
         return rec is not None and rec.status == "done" and rec.fingerprint == fp and (self.folder / name).exists()
 
     def record(self, rec: FrameRecord) -> None:
-        """Record a frame durably (an fsynced journal line); compacts every COMPACT_EVERY."""
+        """Record a frame durably (an fsynced journal line), compacting now and then (see above)."""
         self.frames[rec.file] = rec
         if self._journal is None:
             self.folder.mkdir(parents=True, exist_ok=True)
@@ -107,7 +109,7 @@ class Manifest:
         self._journal.flush()
         os.fsync(self._journal.fileno())
         self._journaled += 1
-        if self._journaled >= COMPACT_EVERY:
+        if self._journaled >= max(COMPACT_EVERY, len(self.frames) // 4):
             self.save()
 
     def close(self) -> None:

@@ -59,3 +59,19 @@ def test_the_fingerprinted_versions_are_the_installed_ones(tmp_path: Path, monke
     monkeypatch.setattr("sys.path", [str(tmp_path), "/nonexistent"])
     assert renderfarm._dist_info_version("mitsuba") == "0.0.1"
     assert renderfarm._dist_info_version("drjit") is None
+
+
+def test_snapshots_grow_rarer_as_the_manifest_grows(tmp_path: Path, monkeypatch) -> None:
+    """Compaction waits for COMPACT_EVERY records or a quarter of the frames, whichever is more:
+    a long run rewrites its snapshot a logarithmic number of times, not every 256 frames."""
+    monkeypatch.setattr(manifest_module, "COMPACT_EVERY", 4)
+    m = Manifest(tmp_path, "scene.bsdl3")
+    saves = []
+    save = m.save
+    monkeypatch.setattr(m, "save", lambda: (saves.append(len(m.frames)), save())[1])
+    for i in range(200):
+        m.record(record(i))
+    # The first record writes the snapshot (it names the scene), then every 4, then every 25 %.
+    assert saves[:4] == [1, 4, 8, 12] and len(saves) < 20, saves
+    assert all(b - a >= max(4, a // 4) for a, b in zip(saves[1:], saves[2:])), saves
+    assert sorted(r.frame for r in Manifest(tmp_path).frames.values()) == [float(i) for i in range(200)]
