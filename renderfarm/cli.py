@@ -343,13 +343,19 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             click.echo(f"{len(report.rendered)} rendered, {len(report.skipped)} skipped (current), "
                        f"{len(report.failed)} failed, in {report.seconds:.1f} s -> {out}", err=quiet)
         movie_path = None
-        done = [] if no_movie else manifest.done_frames()
+        done = [] if no_movie or report.stopped else manifest.done_frames()
         if done:
             movie_path = _assemble(out, done, quiet or log_json)
         if log_json:
             click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
                                    "failed": {str(k): v for k, v in report.failed.items()},
-                                   "seconds": report.seconds, "movie": str(movie_path) if movie_path else None}))
+                                   "seconds": report.seconds, "movie": str(movie_path) if movie_path else None,
+                                   "stopped": report.stopped, "not_rendered": report.not_rendered}))
+        if report.stopped:
+            click.echo(f"error: the run stopped: {report.stopped}", err=True)
+            click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
+                       f"are kept in {out}: make room and run the same command to resume", err=True)
+            sys.exit(1)
         if report.failed:
             spec = ",".join(f"{f!r}" for f in sorted(report.failed))
             click.echo(f"error: {len(report.failed)} frame(s) failed: {spec}", err=True)
@@ -362,8 +368,15 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         sys.exit(2)
     except bsdl.BSDLError as err:
         _fail(err)
+    except OSError as err:  # the output folder cannot be made or written (no traceback for that)
+        click.echo(f"error: {_os_error(err)}", err=True)
+        sys.exit(2)
     finally:
         held.close()
+
+
+def _os_error(err: OSError) -> str:
+    return f"{err.filename}: {err.strerror}" if err.filename and err.strerror else str(err)
 
 
 def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
@@ -449,6 +462,9 @@ def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, 
                 _assemble(Path(out_dir), manifest.done_frames(), False)
     except RenderError as err:
         click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+    except OSError as err:
+        click.echo(f"error: {_os_error(err)}", err=True)
         sys.exit(2)
 
 

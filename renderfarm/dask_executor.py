@@ -40,7 +40,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from . import RenderError, versions
 from .atomic import atomic_path
 from .farm import FrameFailed
-from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes
+from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes, stops_the_run
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
 _SCENES: dict[str, tuple[Any, dict]] = {}
@@ -314,9 +314,9 @@ class DaskExecutor:
             fut.dask_future = None  # the result is here: let the worker drop its copy (and recycle)
             fut.set_result(record)
         except Exception as exc:  # noqa: BLE001 - the frame's Future carries every failure
-            if not fut.done():
+            if not fut.done():  # e.g. writing the EXR bytes here on a full disk
                 fut.set_exception(exc if isinstance(exc, RenderError) else
-                                  RenderError(f"frame {task.frame:g}: {type(exc).__name__}: {exc}"))
+                                  FrameFailed(f"frame {task.frame:g}: {describe_error(exc)}", stops_the_run(exc)))
 
     @staticmethod
     def _failure(task: FrameTask, exc: BaseException) -> RenderError:
@@ -325,7 +325,7 @@ class DaskExecutor:
         if isinstance(exc, KilledWorker):
             return FrameFailed(f"frame {task.frame:g} killed every Dask worker that tried it "
                                f"(distributed.KilledWorker: {exc})")
-        return exc if isinstance(exc, FrameFailed) else FrameFailed(describe_error(exc))
+        return exc if isinstance(exc, FrameFailed) else FrameFailed(describe_error(exc), stops_the_run(exc))
 
     def _close(self) -> None:
         try:

@@ -36,7 +36,12 @@ class WorkerDied(RenderError):
 
 
 class FrameFailed(RenderError):
-    """Rendering a frame raised an error in the worker."""
+    """Rendering a frame raised an error in the worker; `stops_run` when later frames would meet
+    it too (worker.stops_the_run: the output disk is full or read-only)."""
+
+    def __init__(self, message: str, stops_run: bool = False) -> None:
+        super().__init__(message)
+        self.stops_run = stops_run
 
 
 @dataclass(slots=True)
@@ -217,12 +222,12 @@ class LocalExecutor:
             self._retire(w)
             return
         _, fut = w.tasks.popleft()
-        w.rss = message[-1]
+        w.rss = message[2]
         w.done += 1
         if kind == "done":
             fut.set_result(message[1])
         else:
-            fut.set_exception(FrameFailed(message[1]))
+            fut.set_exception(FrameFailed(message[1], stops_run=message[3]))
         if w.done >= self.recycle_after or self._grown(w):
             w.retiring = True
         if w.retiring and not w.tasks:
@@ -277,6 +282,8 @@ class FarmReport:
     retried: int = 0
     seconds: float = 0.0
     render_seconds: float = 0.0
+    stopped: str | None = None  # why the run stopped before its end (the output disk is full)
+    not_rendered: list[float] = field(default_factory=list)  # frames a stopped run left out
 
 
 def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manifest, executor: LocalExecutor,
@@ -284,7 +291,9 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
         on_event: Callable[[str, dict], None] | None = None) -> FarmReport:
     """Render the frames that are missing or stale (or all with `force`) through `executor`,
     recording each finished frame in the manifest as soon as it is written. A frame whose worker
-    dies is retried on a fresh worker up to `retries` times, then reported as failed.
+    dies is retried on a fresh worker up to `retries` times, then reported as failed. An error
+    that every later frame would meet too (the output disk is full or read-only: in a frame, or
+    when recording one) stops the run (report.stopped, report.not_rendered).
 
     The frames are checked against the manifest in slices of SCAN_SLICE seconds between which
     finished frames are recorded: the first stale frames render while later ones are still
@@ -304,6 +313,21 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
         fut = executor.submit(make_task(f))
         pending[fut] = f
         fut.add_done_callback(finished.put)
+
+    def stop(reason: str) -> None:
+        """End the run early: nothing more is handed out, queued frames are cancelled (those being
+        rendered end with the executor's shutdown)."""
+        nonlocal scanning
+        if report.stopped is None:
+            report.stopped, scanning = reason, False
+            for other in pending:
+                other.cancel()
+
+    def record(rec: FrameRecord) -> None:
+        try:
+            manifest.record(rec)
+        except OSError as err:  # a full or read-only disk: every later frame would fail here too
+            stop(f"cannot record frames in {manifest.folder}: {err}")
 
     def scan_slice() -> bool:
         """Check frames for SCAN_SLICE seconds, submitting the stale ones; False when all are."""
@@ -337,8 +361,8 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
                 exc = fut.exception()
                 if exc is None:
                     r = fut.result()
-                    manifest.record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done",
-                                                spp=r.get("spp"), time_limit=r.get("time_limit")))
+                    record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done",
+                                       spp=r.get("spp"), time_limit=r.get("time_limit")))
                     report.rendered.append(f)
                     report.render_seconds += r["seconds"]
                     emit("frame", {"frame": f, **r})
@@ -349,10 +373,18 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
                     submit(f)
                 else:
                     report.failed[f] = str(exc)
-                    manifest.record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
+                    record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
                     emit("failed", {"frame": f, "error": str(exc)})
+                    if getattr(exc, "stops_run", False):
+                        stop(str(exc))
+            if report.stopped is not None:
+                report.not_rendered = sorted({*pending.values(), *unchecked})  # or checked
+                break
     finally:
-        manifest.close()  # the journal folded into manifest.json, also after Ctrl-C
+        try:
+            manifest.close()  # the journal folded into manifest.json, also after Ctrl-C
+        except OSError as err:  # the journal keeps every record; the next run replays it
+            report.stopped = report.stopped or f"cannot write {manifest.path}: {err}"
         report.seconds = time.perf_counter() - started
     return report
 

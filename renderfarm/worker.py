@@ -7,6 +7,7 @@ otherwise (drjit's thread pool does not survive a fork)."""
 
 from __future__ import annotations
 
+import errno
 import os
 import traceback
 from dataclasses import dataclass
@@ -46,16 +47,30 @@ def rss_bytes() -> int:
 
 
 def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, variant: str, cache: dict) -> Any:
-    """Render one FrameTask (local and Dask workers alike), returning render.FrameResult. The test
-    hook RENDER_ANIM_TEST_CRASH_FRAME kills the process when it meets that frame (a stand-in for
-    a frame that crashes Mitsuba every time)."""
+    """Render one FrameTask (local and Dask workers alike), returning render.FrameResult. Test
+    hooks: RENDER_ANIM_TEST_CRASH_FRAME kills the process when it meets that frame (a stand-in
+    for a frame that crashes Mitsuba every time); RENDER_ANIM_TEST_DISK_FULL_FROM fails every
+    frame from that one on as a full disk would."""
     from .render import render_frame
 
     crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")
     if crash_frame is not None and float(crash_frame) == task.frame:
         os.kill(os.getpid(), 9)
+    disk_full_from = os.environ.get("RENDER_ANIM_TEST_DISK_FULL_FROM")
+    if disk_full_from is not None and task.frame >= float(disk_full_from):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out_dir / "frame.exr"))
     return render_frame(scene, task.frame, task.settings, out_dir, mi, variant=variant, cache=cache,
                         motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
+
+
+# Errors every later frame would meet as well: the output disk is full or read-only.
+RUN_STOPPING_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+
+
+def stops_the_run(exc: BaseException) -> bool:
+    """Whether a frame's error means the run should stop rather than go on failing frame after
+    frame (a night of renders thrown away at the EXR write)."""
+    return isinstance(exc, OSError) and exc.errno in RUN_STOPPING_ERRNOS
 
 
 def describe_error(exc: BaseException) -> str:
@@ -93,7 +108,7 @@ def _exit_with_parent() -> None:
 def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
     """The worker's main loop: one message in (a FrameTask or None to stop), one message out:
     ("ready", rss) or ("setup-error", text) once, then ("done", record, rss) or ("error", text,
-    rss) per frame."""
+    rss, stops the run) per frame."""
     _exit_with_parent()
     try:
         from bsdl.parser import parse
@@ -117,4 +132,4 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
             rss = rss_bytes()
             conn.send(("done", result.record(os.getpid(), rss), rss))
         except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
-            conn.send(("error", describe_error(exc), rss_bytes()))
+            conn.send(("error", describe_error(exc), rss_bytes(), stops_the_run(exc)))

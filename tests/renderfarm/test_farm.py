@@ -8,7 +8,9 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import Future
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -277,13 +279,22 @@ def test_the_default_worker_count_fills_the_cores_with_render_threads(monkeypatc
     assert farm.default_workers(16) == 1  # never none
 
 
+class _Immediate:
+    """An executor whose frames finish as they are submitted (for farm.run's own logic)."""
+
+    def submit(self, task: SimpleNamespace) -> Future:
+        fut: Future = Future()
+        fut.set_result({"file": frame_filename(task.frame), "seed": 1, "seconds": 0.0})
+        return fut
+
+    def in_progress(self) -> list[float]:
+        return []
+
+
 def test_the_first_frames_render_while_later_ones_are_still_checked(tmp_path: Path) -> None:
     """farm.run checks frames against the manifest in slices: with slow fingerprints (a long
     animation), frames are handed out and recorded before the last ones are fingerprinted, and
     the plan (how many were current) follows once all are checked."""
-    from concurrent.futures import Future
-    from types import SimpleNamespace
-
     frames = [float(i) for i in range(400)]
 
     class SlowFingerprints(dict):
@@ -291,17 +302,8 @@ def test_the_first_frames_render_while_later_ones_are_still_checked(tmp_path: Pa
             time.sleep(0.001)  # ~0.4 s for all: several scan slices
             return "fp"
 
-    class Immediate:  # an executor whose frames finish as they are submitted
-        def submit(self, task: SimpleNamespace) -> Future:
-            fut: Future = Future()
-            fut.set_result({"file": frame_filename(task.frame), "seed": 1, "seconds": 0.0})
-            return fut
-
-        def in_progress(self) -> list[float]:
-            return []
-
     events: list[str] = []
-    report = farm.run(frames, SlowFingerprints(), Manifest(tmp_path), Immediate(), lambda f: SimpleNamespace(frame=f),
+    report = farm.run(frames, SlowFingerprints(), Manifest(tmp_path), _Immediate(), lambda f: SimpleNamespace(frame=f),
                       on_event=lambda kind, data: events.append(kind))
     assert sorted(report.rendered) == frames and events.count("frame") == 400
     assert events.index("frame") < events.index("plan") < len(events) - 1  # recorded while checking
@@ -390,3 +392,54 @@ def _proc_state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except (OSError, IndexError):
         return "gone"
+
+
+def test_a_full_disk_stops_the_run_and_a_rerun_resumes(tmp_path: Path) -> None:
+    """A frame that cannot be written because the disk is full (ENOSPC; the test hook fails
+    frames from 3 on) stops the run instead of failing every later frame: exit 1, the reason,
+    the finished frames kept, no movie attempted; once there is room the same command resumes."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    args = (str(scene), "--frames", "0:40", "--spp", "2", "--workers", "1", "--out", str(out), "--log-json")
+    env = {**os.environ, "RENDER_ANIM_TEST_DISK_FULL_FROM": "3"}
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", *args], capture_output=True, text=True, timeout=300,
+                       env=env)
+    assert r.returncode == 1, r.stderr
+    assert "the run stopped: OSError: [Errno 28] No space left on device" in r.stderr and "Traceback" not in r.stderr
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert sorted(summary["rendered"]) == [0.0, 1.0, 2.0] and summary["movie"] is None
+    assert 1 <= len(summary["failed"]) <= 2 and len(summary["failed"]) + len(summary["not_rendered"]) == 37
+    assert not (tmp_path / "out.mp4").exists()
+    r = cli(*args)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert len(summary["skipped"]) == 3 and len(summary["rendered"]) == 37 and summary["movie"]
+
+
+def test_a_manifest_that_cannot_be_written_stops_the_run(tmp_path: Path) -> None:
+    """The journal append failing (a full disk) stops the run with the reason instead of
+    raising out of farm.run; the frames recorded before it are kept."""
+    import errno
+
+    class FullAfterFive(Manifest):
+        def record(self, rec) -> None:  # noqa: ANN001
+            if len(self.frames) >= 5:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            super().record(rec)
+
+        def close(self) -> None:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    frames = [float(i) for i in range(20)]
+    report = farm.run(frames, {f: "fp" for f in frames}, FullAfterFive(tmp_path), _Immediate(),
+                      lambda f: SimpleNamespace(frame=f))
+    assert report.stopped.startswith(f"cannot record frames in {tmp_path}: [Errno 28]")
+    assert len(Manifest(tmp_path).frames) == 5 and report.rendered[:5] == frames[:5]
+
+
+def test_an_output_folder_that_cannot_be_made_is_an_error_not_a_traceback(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path)
+    (tmp_path / "file").write_text("not a folder")
+    r = cli(str(scene), "--frames", "0", "--spp", "2", "--out", str(tmp_path / "file" / "out"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.startswith(f"error: {tmp_path / 'file' / 'out'}: Not a directory"), r.stderr
