@@ -231,6 +231,9 @@ def _fmt(v) -> str:  # noqa: ANN001
               help="Retries of a frame whose worker died.")
 @click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
               help="Frames a worker renders before it is replaced.")
+@click.option("--frame-timeout", type=click.FloatRange(0.0), default=None, metavar="SECONDS",
+              help="Kill and retry a frame that runs longer (default: 20x the median frame, at least 600 s, "
+                   "once 3 frames are done; 0: never). Local workers.")
 @click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
               help="RSS growth in MiB since a worker started up after which it is replaced (0: never).")
 @click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
@@ -246,7 +249,7 @@ def _fmt(v) -> str:  # noqa: ANN001
 def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: str, spp: int | None,
            resolution: str | None, variant: str, max_depth: int | None, denoise: bool | None,
            denoise_quality: str | None, time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
-           threads: int, force: bool, retries: int, recycle_after: int, recycle_growth: int, no_movie: bool, quiet: bool, log_json: bool,
+           threads: int, force: bool, retries: int, recycle_after: int, frame_timeout: float | None, recycle_growth: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
     from bsdl.info import animation_window
@@ -302,7 +305,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             if shared_output:
                 raise RenderError("--shared-output applies only with --scheduler or --cluster")
             executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after,
-                                          recycle_growth=recycle_growth << 20)
+                                          recycle_growth=recycle_growth << 20, frame_timeout=frame_timeout)
             # Workers boot (Python, Mitsuba, the scene) while the fingerprints are computed here;
             # frames already recorded as done probably need no worker at all.
             unrecorded = sum(1 for f in frames if frame_filename(f) not in manifest.frames

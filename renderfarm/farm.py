@@ -5,7 +5,9 @@ returns a Future, `shutdown` stops): it keeps N worker processes, each rendering
 time, so a worker that dies (segfault, kill, out of memory) costs exactly the frame it held;
 that frame's Future fails with WorkerDied and the worker is replaced. Workers are recycled after
 a number of frames or when their memory has grown by more than a limit since start-up (Mitsuba
-is known to leak across many renders in one process). A Dask executor can stand in for it later without touching `run`.
+is known to leak across many renders in one process). A frame that runs past the frame timeout
+(a hang) has its worker killed, which counts as a death. `dask_executor.DaskExecutor` stands in
+for it without touching `run`.
 """
 
 from __future__ import annotations
@@ -56,14 +58,20 @@ class _Worker:
     done: int = 0
     rss: int = 0
     rss_ready: int = 0  # after start-up: growth beyond it is what recycling watches
+    busy_since: float | None = None  # when it started the frame it renders now (monotonic)
+    killed_because: str | None = None  # set when the dispatcher kills it (a frame over its time)
 
 
 class LocalExecutor:
     """N spawned worker processes rendering frames (see the module docstring)."""
 
     def __init__(self, setup: WorkerSetup, workers: int, *, recycle_after: int = 200,
-                 recycle_growth: int = 1 << 30, prefetch: int = 1) -> None:
+                 recycle_growth: int = 1 << 30, prefetch: int = 1, frame_timeout: float | None = None) -> None:
         self.setup = setup
+        # Seconds a frame may run before its worker is killed and the frame retried: None is the
+        # automatic limit (frame_limit()), 0 none.
+        self.frame_timeout = frame_timeout
+        self._recent_seconds: deque[float] = deque(maxlen=101)  # finished frames, for that limit
         self.size = max(1, workers)
         self.depth = 1 + max(0, prefetch)  # frames a worker holds: the one it renders + prefetched
         self.recycle_after = recycle_after
@@ -132,6 +140,28 @@ class LocalExecutor:
         if not self.thread.is_alive() and not self.thread.ident:
             self.thread.start()
 
+    def frame_limit(self) -> float | None:
+        """How long a frame may run: the explicit timeout, or automatically 20 times the median
+        of the last frames (at least AUTO_TIMEOUT_FLOOR) once 3 have finished, so that a hung
+        frame (a deadlock in the renderer) cannot stall a night's run while a slow one is safe."""
+        if self.frame_timeout is not None:
+            return self.frame_timeout or None
+        if len(self._recent_seconds) < 3:
+            return None
+        ordered = sorted(self._recent_seconds)
+        return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
+
+    def _kill_overdue(self) -> None:
+        limit = self.frame_limit()
+        if limit is None:
+            return
+        now = time.monotonic()
+        for w in list(self.workers):
+            if w.busy_since is not None and now - w.busy_since > limit and w.killed_because is None:
+                w.killed_because = (f"frame {w.tasks[0][0].frame:g} ran for more than {limit:g} s (the frame "
+                                    f"timeout); its worker {w.process.pid} was killed")
+                w.process.kill()  # noticed as a death: the frame is retried on a fresh worker
+
     def _fork_is_safe(self) -> bool:
         """A fork copies only the calling thread and all memory: safe while this process runs no
         other thread and has not imported drjit (whose thread pool and JIT state do not survive)."""
@@ -186,6 +216,8 @@ class LocalExecutor:
                             # A prefetched frame handed back by a dead worker is already running.
                             if not fut.running() and not fut.set_running_or_notify_cancel():
                                 continue
+                            if not w.tasks:
+                                w.busy_since = time.monotonic()
                             w.tasks.append((task, fut))
                             try:
                                 w.conn.send(task)
@@ -210,6 +242,7 @@ class LocalExecutor:
                     self._handle(w, message)
                 elif not w.process.is_alive() and not w.conn.poll():
                     self._died(w)
+            self._kill_overdue()
 
     def _handle(self, w: _Worker, message: tuple) -> None:
         kind = message[0]
@@ -222,9 +255,11 @@ class LocalExecutor:
             self._retire(w)
             return
         _, fut = w.tasks.popleft()
+        w.busy_since = time.monotonic() if w.tasks else None  # it starts its next held frame at once
         w.rss = message[2]
         w.done += 1
         if kind == "done":
+            self._recent_seconds.append(message[1]["seconds"])
             fut.set_result(message[1])
         else:
             fut.set_exception(FrameFailed(message[1], stops_run=message[3]))
@@ -263,14 +298,15 @@ class LocalExecutor:
             if closed:  # shutting down: nothing is handed out any more
                 for _, waiting_future in waiting:
                     waiting_future.set_exception(RenderError("the executor was shut down"))
-            fut.set_exception(WorkerDied(f"worker {w.process.pid} died (exit code {code}) while rendering "
-                                         f"frame {task.frame:g}"))
+            fut.set_exception(WorkerDied(w.killed_because or f"worker {w.process.pid} died (exit code {code}) "
+                                         f"while rendering frame {task.frame:g}"))
         elif not w.ready:
             with self.lock:
                 self.setup_error = self.setup_error or f"worker {w.process.pid} exited with code {code} at start-up"
         self._stop(w, kill=True)
 
 
+AUTO_TIMEOUT_FLOOR = 600.0  # seconds: the automatic frame timeout never goes below this
 SCAN_SLICE = 0.05  # seconds of checking frames against the manifest between recording finished ones
 
 

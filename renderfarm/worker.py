@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import errno
 import os
+import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,13 +50,17 @@ def rss_bytes() -> int:
 def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, variant: str, cache: dict) -> Any:
     """Render one FrameTask (local and Dask workers alike), returning render.FrameResult. Test
     hooks: RENDER_ANIM_TEST_CRASH_FRAME kills the process when it meets that frame (a stand-in
-    for a frame that crashes Mitsuba every time); RENDER_ANIM_TEST_DISK_FULL_FROM fails every
-    frame from that one on as a full disk would."""
+    for a frame that crashes Mitsuba every time); RENDER_ANIM_TEST_HANG_FRAME hangs at that frame
+    (a deadlock); RENDER_ANIM_TEST_DISK_FULL_FROM fails every frame from that one on as a full
+    disk would."""
     from .render import render_frame
 
     crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")
     if crash_frame is not None and float(crash_frame) == task.frame:
         os.kill(os.getpid(), 9)
+    hang_frame = os.environ.get("RENDER_ANIM_TEST_HANG_FRAME")
+    if hang_frame is not None and float(hang_frame) == task.frame:
+        time.sleep(3600)
     disk_full_from = os.environ.get("RENDER_ANIM_TEST_DISK_FULL_FROM")
     if disk_full_from is not None and task.frame >= float(disk_full_from):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out_dir / "frame.exr"))

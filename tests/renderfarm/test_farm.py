@@ -443,3 +443,36 @@ def test_an_output_folder_that_cannot_be_made_is_an_error_not_a_traceback(tmp_pa
     r = cli(str(scene), "--frames", "0", "--spp", "2", "--out", str(tmp_path / "file" / "out"))
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.startswith(f"error: {tmp_path / 'file' / 'out'}: Not a directory"), r.stderr
+
+
+def test_a_hung_frame_is_killed_after_the_frame_timeout_and_retried(tmp_path: Path) -> None:
+    """A frame that hangs (the test hook sleeps an hour at frame 2) does not stall the run: past
+    --frame-timeout its worker is killed, the frame retried on a fresh worker, then reported;
+    the other frames render."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    env = {**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "2"}
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:4", "--spp", "2",
+                        "--workers", "2", "--frame-timeout", "1.5", "--retries", "1", "--out", str(out), "--no-movie"],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 1, r.stderr
+    assert "1 frame(s) failed: 2.0" in r.stderr
+    assert "frame 2 ran for more than 1.5 s (the frame timeout); its worker" in r.stderr and "retrying" in r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
+    assert time.monotonic() - started < 60
+
+
+def test_the_automatic_frame_timeout_follows_the_frame_times() -> None:
+    setup = WorkerSetup("scene.bsdl3", "auto", "scalar_rgb", None, 1)
+    auto, fixed, never = (farm.LocalExecutor(setup, 1, frame_timeout=t) for t in (None, 5.0, 0.0))
+    try:
+        assert auto.frame_limit() is None  # nothing known before 3 frames: the first ones compile
+        auto._recent_seconds.extend([0.2, 0.3, 0.25])
+        assert auto.frame_limit() == farm.AUTO_TIMEOUT_FLOOR  # short frames: the floor
+        auto._recent_seconds.extend([100.0] * 10)
+        assert auto.frame_limit() == 2000.0  # 20x the median
+        assert fixed.frame_limit() == 5.0 and never.frame_limit() is None
+    finally:
+        for e in (auto, fixed, never):
+            e.shutdown()
