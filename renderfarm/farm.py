@@ -114,19 +114,25 @@ class LocalExecutor:
             return [w.tasks[0][0].frame for w in self.workers if w.tasks]
 
     def shutdown(self) -> None:
-        """Stop every worker; frames still queued are cancelled (after farm.run none are left)."""
+        """Stop every worker. After farm.run nothing is left; after an interrupt or a stopped run,
+        frames still queued are cancelled and workers still rendering are killed at once (their
+        frames are abandoned: waiting would keep a Ctrl-C waiting a whole frame)."""
         with self.lock:
             self.closed = True
             while self.queue:
                 _, fut = self.queue.popleft()
                 fut.cancel()
+            busy = [w for w in self.workers if w.tasks]
+        for w in busy:
+            w.process.kill()  # the dispatcher notices the deaths and ends
         self._wake()
         if self.thread.is_alive():
             self.thread.join(timeout=30)
-        for w in self.workers:
+        for w in list(self.workers):
             self._stop(w, kill=True)
-        self._wake_reader.close()
-        self._wake_writer.close()
+        if not self.thread.is_alive():  # a dispatcher still waiting on them keeps them open
+            self._wake_reader.close()
+            self._wake_writer.close()
 
     # The dispatcher thread.
 

@@ -476,3 +476,29 @@ def test_the_automatic_frame_timeout_follows_the_frame_times() -> None:
     finally:
         for e in (auto, fixed, never):
             e.shutdown()
+
+
+def test_an_interrupt_during_long_frames_ends_the_run_at_once(tmp_path: Path) -> None:
+    """SIGINT to the main process alone (as a job scheduler sends it) while both workers render
+    frames of several seconds: the run ends within a few seconds (the frames in flight are
+    abandoned, not waited for), with the resume hint and no traceback."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:4", "--spp", "4096", "--resolution",
+            "96x96", "--workers", "2", "--out", str(out), "--no-movie", "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # both are set up and rendering
+        proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+        took = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and took < 5.0, (took, err)
+    assert "run the same command to resume" in err and "Traceback" not in err
