@@ -252,7 +252,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
            threads: int, force: bool, retries: int, recycle_after: int, frame_timeout: float | None, recycle_growth: int, no_movie: bool, quiet: bool, log_json: bool,
            scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
-    from bsdl.info import animation_window
+    from bsdl.info import animation_window, first_camera
     from bsdl.pose import pose
 
     from . import backend, farm
@@ -275,6 +275,10 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
         else:
             frames = parse_frames(frames_spec)
+        if first_camera(parsed) is None and pose(parsed, frames[0], compat=compat).camera is None:
+            # Checked here, not in every worker for every frame.
+            raise RenderError(f"{scene}: the scene has no camera that is on (the original: 'camera declaration "
+                              f"missing')")
         preset = resolve_quality(quality, spp=spp, max_depth=max_depth, denoise=denoise,
                                  denoise_quality=denoise_quality, resolution_given=resolution is not None)
         settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),

@@ -208,6 +208,17 @@ def test_bad_scene_fails_before_any_worker_starts(tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
+def test_a_scene_without_a_camera_fails_before_any_worker_starts(tmp_path: Path) -> None:
+    """No camera that is on: one error from the main process (was: every frame failing in the
+    workers with the same message)."""
+    scene = tmp_path / "nocam.bsdl3"
+    scene.write_text("using 3D;\npointLight (1, [1,1,1]) { position [5,-10,10]; }\nsphere (1, [0,0,0]) { matte { diffuse [1,1,1]; } }\n")
+    r = cli(str(scene), "--frames", "0:3", "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == f"error: {scene}: the scene has no camera that is on (the original: 'camera declaration missing')"
+    assert not (tmp_path / "out").exists()
+
+
 def probe_movie(path: Path) -> tuple[int, int, int, float]:
     """(frames, width, height, duration in s) of a movie, decoded with the bundled ffmpeg."""
     import re
