@@ -7,6 +7,7 @@ otherwise (drjit's thread pool does not survive a fork)."""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import time
@@ -115,6 +116,12 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
     ("ready", rss) or ("setup-error", text) once, then ("done", record, rss) or ("error", text,
     rss, stops the run) per frame."""
     _exit_with_parent()
+    # A process group of its own: a terminal's Ctrl-C (SIGINT to the foreground group) reaches
+    # only the main process, which stops the run and the workers. Delivered here as well, it
+    # would print a worker traceback, and inside mi.render Mitsuba's own handler "winds down":
+    # it cuts the frame short and returns it as if finished.
+    with contextlib.suppress(OSError):
+        os.setpgid(0, 0)
     try:
         from bsdl.parser import parse
 

@@ -398,6 +398,10 @@ def _children(pid: int) -> set[int]:
     return out
 
 
+def _proc_group(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[2])
+
+
 def _proc_state(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -513,3 +517,30 @@ def test_an_interrupt_during_long_frames_ends_the_run_at_once(tmp_path: Path) ->
             proc.wait()
     assert proc.returncode == 130 and took < 5.0, (took, err)
     assert "run the same command to resume" in err and "Traceback" not in err
+
+
+def test_ctrl_c_in_a_terminal_reaches_only_the_main_process(tmp_path: Path) -> None:
+    """A terminal's Ctrl-C signals the whole foreground process group. The workers sit in their
+    own group: no worker traceback, no Mitsuba "winding down" (which would cut a frame short
+    and return it as finished), and the run ends at once with the resume hint."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:4", "--spp", "4096", "--resolution",
+            "96x96", "--workers", "2", "--out", str(out), "--no-movie", "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # both are set up and rendering
+        groups = {_proc_group(p) for p in _children(proc.pid)}
+        os.killpg(proc.pid, signal.SIGINT)  # what the terminal does
+        err, _ = proc.communicate(timeout=60)  # Mitsuba logs to standard output
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert len(groups) == 2 and proc.pid not in groups  # each worker leads a group of its own
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "winding down" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().endswith("run the same command to resume")
