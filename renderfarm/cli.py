@@ -290,6 +290,13 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
         out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
         held.enter_context(output_lock(out))
         manifest = Manifest(out, str(Path(scene).resolve()))
+        if manifest.recorded_scene not in (None, manifest.scene):
+            # Two scenes' frames in one folder would make one movie (the default folder is named
+            # after the scene's file name only, so scenes/a/x.bsdl3 and scenes/b/x.bsdl3 meet).
+            if not force:
+                raise RenderError(f"{out} holds frames rendered from {manifest.recorded_scene}, not {manifest.scene}; "
+                                  f"render into another --out, or add --force to start the folder afresh")
+            manifest.forget_all()
         farm.cleanup_partial_files(out)
         run_fp = {"variant": choice.variant, "motion_blur": motion_blur,
                   "shutter": shutter if motion_blur > 1 else None, "versions": versions()}

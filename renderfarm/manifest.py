@@ -58,6 +58,7 @@ class Manifest:
         self.path = self.folder / MANIFEST_NAME
         self.journal_path = self.folder / JOURNAL_NAME
         self.scene = scene
+        self.recorded_scene: str | None = None  # the scene the existing snapshot names, if any
         self.frames: dict[str, FrameRecord] = {}
         self._journal: Any = None  # the open journal file while records are being appended
         self._journaled = 0
@@ -75,7 +76,8 @@ class Manifest:
             raise RenderError(f"{self.path}: unreadable manifest ({exc}); move it away to start afresh") from None
         if data.get("format") != FORMAT_VERSION:
             raise RenderError(f"{self.path}: manifest format {data.get('format')!r}, expected {FORMAT_VERSION}")
-        self.scene = self.scene or data.get("scene")
+        self.recorded_scene = data.get("scene")
+        self.scene = self.scene or self.recorded_scene
         for name, rec in data.get("frames", {}).items():
             self.frames[name] = FrameRecord(**rec)
 
@@ -117,6 +119,13 @@ class Manifest:
         if self._journaled or self._journal is not None or (
                 self.journal_path.exists() and self.journal_path.stat().st_size):
             self.save()
+
+    def forget_all(self) -> None:
+        """Drop every record (their files stay on disk, outside the manifest and the movie) and
+        write the empty snapshot: the folder starts afresh for another scene."""
+        self.frames.clear()
+        self.save()
+        self.recorded_scene = self.scene
 
     def done_frames(self) -> list[tuple[float, Path]]:
         """(frame, path) of every finished frame whose file exists, in frame order."""

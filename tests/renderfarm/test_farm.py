@@ -544,3 +544,25 @@ def test_ctrl_c_in_a_terminal_reaches_only_the_main_process(tmp_path: Path) -> N
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "winding down" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().endswith("run the same command to resume")
+
+
+def test_another_scene_into_a_used_folder_is_refused_unless_forced(tmp_path: Path) -> None:
+    """Frames of two scenes in one folder would make one movie: a render into a folder whose
+    manifest names another scene stops (nothing touched); with --force the folder starts afresh
+    and only the new scene's frames count."""
+    first = write_scene(tmp_path)
+    (tmp_path / "b").mkdir()
+    second = write_scene(tmp_path / "b", dx="-4")  # same file name, another folder
+    out = tmp_path / "out"
+    assert cli(str(first), "--frames", "0:4", "--spp", "2", "--out", str(out), "--no-movie").returncode == 0
+    before = (out / "manifest.json").read_text()
+    r = cli(str(second), "--frames", "0:2", "--spp", "2", "--out", str(out), "--no-movie")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"holds frames rendered from {first.resolve()}, not {second.resolve()}" in r.stderr
+    assert (out / "manifest.json").read_text() == before
+    r = cli(str(second), "--frames", "0:2", "--spp", "2", "--out", str(out), "--force", "--log-json")
+    assert r.returncode == 0, r.stderr
+    manifest = Manifest(out)
+    assert manifest.recorded_scene == str(second.resolve())
+    assert sorted(f for f, _ in manifest.done_frames()) == [0.0, 1.0]
+    assert json.loads(r.stdout.splitlines()[-1])["movie"]  # of the two new frames only
