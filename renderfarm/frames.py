@@ -9,6 +9,9 @@ from decimal import Decimal, InvalidOperation
 from . import RenderError
 
 MAX_FRAMES = 1_000_000
+# Frame files are named with a frame's decimals exactly (render.frame_stem); beyond this many a
+# value is more likely a typo than a frame, and its name would grow without bound.
+MAX_DECIMALS = 9
 
 
 def _number(text: str, spec: str) -> Decimal:
@@ -52,6 +55,9 @@ def parse_frames(spec: str) -> list[float]:
             raise RenderError(f"frame spec {spec!r}: {part!r} is neither a frame nor start:stop[:step]")
         for v in values:
             f = float(v)
+            decimals = len(format(Decimal(repr(abs(f))), "f").partition(".")[2].rstrip("0"))
+            if decimals > MAX_DECIMALS:
+                raise RenderError(f"frame spec {spec!r}: frame {v} has more than {MAX_DECIMALS} decimals")
             if f not in seen:
                 seen.add(f)
                 frames.append(f)

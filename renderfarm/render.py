@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, replace
+from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
@@ -28,12 +29,19 @@ def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
 
 
 def frame_stem(frame: float) -> str:
-    """A stable, sortable, collision-free name for a real frame value: the integer part
-    zero-padded (sign first), the fraction kept exactly, e.g. 0012.5 -> frame_+0012.500000."""
+    """A stable, collision-free name for a real frame value: the sign, the integer part
+    zero-padded to 6 digits, the fraction to at least 6 (12.5 -> frame_+000012.500000), longer
+    only where the value needs it (0.3000001 -> frame_+000000.3000001: it would have been
+    0.3's name). The digits are the float's shortest exact decimal (repr), so a name never
+    depends on rounding. Non-negative frames below 1,000,000 sort in frame order by name (a
+    longer fraction sorts after its 6-digit prefix, since "." < "0"); negative ones sort after
+    them and by magnitude, as sign-magnitude numbers do (the manifest and the movie order by
+    value, never by name)."""
     sign = "-" if frame < 0 else "+"
-    whole = int(abs(frame))
-    frac = f"{abs(frame) - whole:.6f}"[1:]  # ".500000"
-    return f"frame_{sign}{whole:06d}{frac}"
+    digits = format(Decimal(repr(abs(frame))), "f")  # repr: the shortest decimal that is this float
+    whole, _, frac = digits.partition(".")
+    frac = frac.rstrip("0").ljust(6, "0")
+    return f"frame_{sign}{int(whole):06d}.{frac}"
 
 
 def frame_filename(frame: float) -> str:

@@ -124,3 +124,49 @@ def test_range_matches_decimal_slice_semantics(start: Decimal, stop: Decimal, st
     assert (last + step >= stop) if step > 0 else (last + step <= stop)
     # strictly monotonic in the direction of the step
     assert all((b - a) * float(step) > 0 for a, b in pairwise(frames))
+
+
+# --- frame file names ---------------------------------------------------------------------------
+
+from renderfarm.render import frame_filename  # noqa: E402
+
+
+def test_frame_names_are_stable() -> None:
+    """The names output folders already hold (a change would orphan every rendered frame)."""
+    assert frame_filename(0.0) == frame_filename(-0.0) == "frame_+000000.000000.exr"
+    assert frame_filename(12.5) == "frame_+000012.500000.exr"
+    assert frame_filename(23.5) == "frame_+000023.500000.exr"
+    assert frame_filename(-1.5) == "frame_-000001.500000.exr"
+    assert frame_filename(0.123456) == "frame_+000000.123456.exr"
+
+
+def test_frames_that_differ_past_six_decimals_get_their_own_files() -> None:
+    """0.3 and 0.3000001 were both frame_+000000.300000: the second overwrote the first."""
+    assert frame_filename(0.3000001) == "frame_+000000.3000001.exr" != frame_filename(0.3)
+    assert frame_filename(1e-7) == "frame_+000000.0000001.exr" != frame_filename(0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.decimals(min_value=0, max_value=999_999, places=9, allow_nan=False, allow_infinity=False),
+                min_size=2, max_size=30, unique_by=float))
+def test_non_negative_frame_names_are_unique_and_sort_in_frame_order(values: list[Decimal]) -> None:
+    frames = sorted({float(v) for v in values})
+    names = [frame_filename(f) for f in frames]
+    assert len(set(names)) == len(names)
+    assert sorted(names) == names
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.decimals(min_value=-999_999, max_value=999_999, places=9, allow_nan=False,
+                            allow_infinity=False), min_size=2, max_size=30, unique_by=float))
+def test_frame_names_never_collide(values: list[Decimal]) -> None:
+    frames = {float(v) for v in values} - {-0.0}
+    assert len({frame_filename(f) for f in frames}) == len(frames)
+
+
+def test_a_frame_with_too_many_decimals_is_refused() -> None:
+    with pytest.raises(RenderError, match="more than 9 decimals"):
+        parse_frames("0.1234567891")
+    with pytest.raises(RenderError, match="more than 9 decimals"):
+        parse_frames("5e-324")
+    assert parse_frames("0.123456789") == [0.123456789]
