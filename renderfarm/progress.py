@@ -72,6 +72,7 @@ class Progress:
 
     def close(self) -> None:
         if self.tty and not self.quiet and not self.as_json:
+            self.in_progress = []  # the last tick's frames are done by now
             self._draw()
             self.stream.write("\n")
             self.stream.flush()
