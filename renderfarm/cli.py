@@ -233,7 +233,7 @@ def _fmt(v) -> str:  # noqa: ANN001
               help="Frames a worker renders before it is replaced.")
 @click.option("--frame-timeout", type=click.FloatRange(0.0), default=None, metavar="SECONDS",
               help="Kill and retry a frame that runs longer (default: 20x the median frame, at least 600 s, "
-                   "once 3 frames are done; 0: never). Local workers.")
+                   "once 3 frames are done; 0: never).")
 @click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
               help="RSS growth in MiB since a worker started up after which it is replaced (0: never).")
 @click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
@@ -308,7 +308,8 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
 
             executor = DaskExecutor(setup, address=scheduler, local_workers=_cluster_size(scheduler, cluster),
                                     shared_output=shared_output, recycle_after=recycle_after,
-                                    recycle_growth=recycle_growth << 20)
+                                    recycle_growth=recycle_growth << 20, frame_timeout=frame_timeout,
+                                    retries=retries)
             if not (quiet or log_json):
                 click.echo(f"dask: {scheduler or cluster}, dashboard {executor.dashboard_link or 'not available'}",
                            err=True)

@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import logging
 import os
 import pickle
 import shutil
 import tempfile
 import threading
 import time
+from collections import deque
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
@@ -39,7 +41,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from . import RenderError, versions
 from .atomic import atomic_path
-from .farm import FrameFailed
+from .farm import FrameFailed, frame_limit
 from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes, stops_the_run
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
@@ -163,12 +165,17 @@ class _FrameFuture(Future):
         self.dask_future = dask_future
 
     def cancel(self) -> bool:
-        if self.dask_future is not None and not self.done():
+        if not self.done():
+            self.cancel_dask()
+        return super().cancel()
+
+    def cancel_dask(self) -> None:
+        """Cancel the Dask task behind this future (its result is no longer wanted)."""
+        if self.dask_future is not None:
             try:
                 self.dask_future.cancel()
             except Exception:  # noqa: BLE001 - a closed client: nothing left to cancel
                 pass
-        return super().cancel()
 
 
 class DaskExecutor:
@@ -177,7 +184,8 @@ class DaskExecutor:
 
     def __init__(self, setup: WorkerSetup, address: str | None = None, local_workers: int | None = None,
                  shared_output: bool = False, *, scene: Any = None, connect_timeout: float = 30.0,
-                 recycle_after: int = 200, recycle_growth: int = 1 << 30) -> None:
+                 recycle_after: int = 200, recycle_growth: int = 1 << 30, frame_timeout: float | None = None,
+                 retries: int = 2) -> None:
         try:
             import dask
             from distributed import Client, LocalCluster
@@ -190,6 +198,13 @@ class DaskExecutor:
         self.setup = dataclasses.replace(setup, scene=None)
         self.shared_output = shared_output
         self.recycle = (recycle_after, recycle_growth)
+        # The frame timeout (farm.frame_limit): a task seen running longer has its worker
+        # restarted; after `retries` such restarts the frame fails with the reason.
+        self.frame_timeout, self.retries = frame_timeout, retries
+        self._recent_seconds: deque[float] = deque(maxlen=101)
+        self._running_since: dict[str, float] = {}  # Dask key -> when first seen processing
+        self._timeouts: dict[float, int] = {}  # frame -> workers restarted for it
+        self._last_limit = 0.0
         self.cluster = None
         self.closed = False
         self.lock = threading.Lock()
@@ -197,6 +212,11 @@ class DaskExecutor:
         self._processing: tuple[float, list[float]] = (0.0, [])
         try:
             if local_workers is not None:
+                # Our own cluster's routine warnings (a worker restarted for a timeout or recycling,
+                # cancelled tasks at an interrupt) are not the user's business; errors still show.
+                # The variable reaches the worker processes, which configure logging at import.
+                os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+                logging.getLogger("distributed").setLevel(logging.ERROR)
                 # One task per worker thread (not 1.1x): when a worker dies, every task assigned to it
                 # counts towards KilledWorker, so a queued innocent frame must not ride along.
                 with dask.config.set({"distributed.scheduler.allowed-failures": 2,
@@ -262,18 +282,47 @@ class DaskExecutor:
         return fut
 
     def in_progress(self) -> list[float]:
-        """Frames that workers are rendering now (asked of the scheduler at most twice a second)."""
+        """Frames that workers are rendering now (asked of the scheduler at most twice a second;
+        farm.run asks while it waits, which also drives the frame timeout)."""
         now = time.monotonic()
         if now - self._processing[0] < 0.5 or self.closed:
             return self._processing[1]
         try:
-            busy = {k for keys in self.client.processing().values() for k in keys}
+            processing = self.client.processing()
         except Exception:  # noqa: BLE001 - the display is best-effort
-            busy = set()
+            processing = {}
+        busy = {k: addr for addr, keys in processing.items() for k in keys}
         with self.lock:
             frames = [t.frame for k, (t, _) in self.futures.items() if k in busy]
+        self._running_since = {k: self._running_since.get(k, now) for k in busy}
         self._processing = (now, frames)
+        self._restart_overdue(busy, now)
         return frames
+
+    def _restart_overdue(self, busy: dict[str, str], now: float) -> None:
+        """Restart the workers of tasks running past the frame timeout (a hung frame would hold
+        its worker for ever); a frame that timed out `retries` + 1 times fails."""
+        limit = frame_limit(self.frame_timeout, self._recent_seconds)
+        if limit is None:
+            return
+        for key, since in list(self._running_since.items()):
+            if now - since <= limit:
+                continue
+            with self.lock:
+                entry = self.futures.get(key)
+            if entry is None:
+                continue
+            task, fut = entry
+            self._running_since.pop(key)
+            count = self._timeouts[task.frame] = self._timeouts.get(task.frame, 0) + 1
+            self._last_limit = limit
+            if count > self.retries:
+                fut.set_exception(self._timed_out(task.frame))
+                fut.cancel_dask()
+            try:
+                self.client.restart_workers([busy[key]], raise_for_error=False)
+            except Exception:  # noqa: BLE001 - a worker that is already gone
+                pass
 
     def shutdown(self) -> None:
         """Cancel the outstanding frames (after farm.run none are left) and close the client and
@@ -284,6 +333,10 @@ class DaskExecutor:
         for _, fut in outstanding:
             fut.cancel()
         self._close()
+
+    def _timed_out(self, frame: float) -> FrameFailed:
+        return FrameFailed(f"frame {frame:g} ran for more than {self._last_limit:g} s (the frame timeout) on "
+                           f"{self._timeouts[frame]} worker(s), each restarted")
 
     # Results.
 
@@ -305,13 +358,16 @@ class DaskExecutor:
                 return
             if status == "error":
                 exc = dfut.exception()
-                fut.set_exception(self._failure(task, exc))
+                # A frame whose hangs made Dask give up (KilledWorker) failed by its timeouts.
+                fut.set_exception(self._timed_out(task.frame) if task.frame in self._timeouts
+                                  else self._failure(task, exc))
                 return
             record, data = dfut.result()
             if data is not None:
                 with atomic_path(Path(task.out_dir) / record["file"], ".exr.tmp") as tmp:
                     tmp.write_bytes(data)
             fut.dask_future = None  # the result is here: let the worker drop its copy (and recycle)
+            self._recent_seconds.append(record["seconds"])
             fut.set_result(record)
         except Exception as exc:  # noqa: BLE001 - the frame's Future carries every failure
             if not fut.done():  # e.g. writing the EXR bytes here on a full disk

@@ -19,7 +19,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
@@ -44,6 +44,22 @@ class FrameFailed(RenderError):
     def __init__(self, message: str, stops_run: bool = False) -> None:
         super().__init__(message)
         self.stops_run = stops_run
+
+
+AUTO_TIMEOUT_FLOOR = 600.0  # seconds: the automatic frame timeout never goes below this
+
+
+def frame_limit(timeout: float | None, recent_seconds: Collection[float]) -> float | None:
+    """How long a frame may run before its worker is killed: the explicit `timeout` (0: no
+    limit), or automatically (None) 20 times the median of the recent frames' seconds, at least
+    AUTO_TIMEOUT_FLOOR, once 3 have finished. A hung frame (a deadlock in the renderer) cannot
+    stall a night's run, and a slow one is safe."""
+    if timeout is not None:
+        return timeout or None
+    if len(recent_seconds) < 3:
+        return None
+    ordered = sorted(recent_seconds)
+    return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
 
 
 @dataclass(slots=True)
@@ -147,15 +163,8 @@ class LocalExecutor:
             self.thread.start()
 
     def frame_limit(self) -> float | None:
-        """How long a frame may run: the explicit timeout, or automatically 20 times the median
-        of the last frames (at least AUTO_TIMEOUT_FLOOR) once 3 have finished, so that a hung
-        frame (a deadlock in the renderer) cannot stall a night's run while a slow one is safe."""
-        if self.frame_timeout is not None:
-            return self.frame_timeout or None
-        if len(self._recent_seconds) < 3:
-            return None
-        ordered = sorted(self._recent_seconds)
-        return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
+        """How long a frame may run now (frame_limit())."""
+        return frame_limit(self.frame_timeout, self._recent_seconds)
 
     def _kill_overdue(self) -> None:
         limit = self.frame_limit()
@@ -312,7 +321,6 @@ class LocalExecutor:
         self._stop(w, kill=True)
 
 
-AUTO_TIMEOUT_FLOOR = 600.0  # seconds: the automatic frame timeout never goes below this
 SCAN_SLICE = 0.05  # seconds of checking frames against the manifest between recording finished ones
 
 

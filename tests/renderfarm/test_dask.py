@@ -227,3 +227,19 @@ def test_dask_workers_are_recycled_between_frames(tmp_path: Path) -> None:
         if e["event"] == "frame":
             per_pid[e["pid"]] = per_pid.get(e["pid"], 0) + 1
     assert sorted(per_pid.values()) == [1, 2, 2], per_pid
+
+
+def test_a_hung_frame_on_dask_restarts_its_worker_and_fails_after_the_retries(tmp_path: Path) -> None:
+    """--frame-timeout on a Dask cluster: a task running past it has its worker restarted (a
+    hung frame would hold it for ever); after --retries restarts the frame fails with the
+    reason, and the other frames render."""
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    env = {**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "1"}  # LocalCluster workers inherit it
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:3", "--spp", "2",
+                        "--cluster", "local:1", "--frame-timeout", "1.5", "--retries", "1", "--out", str(out),
+                        "--no-movie"], capture_output=True, text=True, timeout=240, env=env)
+    assert r.returncode == 1, r.stderr
+    assert "1 frame(s) failed: 1.0" in r.stderr
+    assert "frame 1 ran for more than 1.5 s (the frame timeout) on 2 worker(s), each restarted" in r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 2.0))
