@@ -176,13 +176,18 @@ def test_a_dead_worker_hands_back_its_prefetched_frames(tmp_path: Path) -> None:
 def test_workers_are_recycled_after_their_frame_count(tmp_path: Path) -> None:
     """--recycle-after 2 with one worker slot: five frames need three worker processes, none of
     which renders more than two (prefetching does not push a worker past its count)."""
-    frames = [float(f) for f in range(5)]
+    assert sorted(_frames_per_worker(tmp_path, 5, recycle_after=2)) == [1, 2, 2]
+
+
+def _frames_per_worker(tmp_path: Path, count: int, **executor_options) -> list[int]:  # noqa: ANN003
+    """Render `count` tiny frames through one worker slot; how many each worker process rendered."""
+    frames = [float(f) for f in range(count)]
     pids: list[int] = []
     report, _ = run_in_process(tmp_path, frames, RenderSettings(spp=4, resolution=(16, 16)), 1,
                                lambda executor: lambda kind, data: pids.append(data["pid"]) if kind == "frame" else None,
-                               recycle_after=2)
+                               **executor_options)
     assert sorted(report.rendered) == frames
-    assert sorted(pids.count(p) for p in set(pids)) == [1, 2, 2]
+    return [pids.count(p) for p in set(pids)]
 
 
 def test_a_frame_that_always_kills_its_worker_is_reported(tmp_path: Path, monkeypatch) -> None:
@@ -325,13 +330,8 @@ def test_workers_are_recycled_after_memory_growth(tmp_path: Path) -> None:
     """--recycle-growth: a worker whose RSS grew past the limit since its start-up takes no new
     frame and is replaced; with a 1-byte limit every worker renders at most the frame it had
     prefetched besides its first."""
-    frames = [float(f) for f in range(4)]
-    pids: list[int] = []
-    report, _ = run_in_process(tmp_path, frames, RenderSettings(spp=4, resolution=(16, 16)), 1,
-                               lambda executor: lambda kind, data: pids.append(data["pid"]) if kind == "frame" else None,
-                               recycle_growth=1)
-    assert sorted(report.rendered) == frames
-    assert len(set(pids)) >= 2 and max(pids.count(p) for p in set(pids)) <= 2
+    per_worker = _frames_per_worker(tmp_path, 4, recycle_growth=1)
+    assert len(per_worker) >= 2 and max(per_worker) <= 2
 
 
 def test_a_second_render_into_a_busy_folder_stops_at_once(tmp_path: Path) -> None:
