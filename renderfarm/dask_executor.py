@@ -32,7 +32,6 @@ import shutil
 import tempfile
 import threading
 import time
-from collections import deque
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
@@ -41,7 +40,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from . import RenderError, versions
 from .atomic import atomic_path
-from .farm import FrameFailed, frame_limit
+from .farm import FrameFailed, FrameTimeout
 from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes, stops_the_run
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
@@ -108,13 +107,13 @@ class SceneOnWorker(WorkerPlugin):
 
 
 def _recycle_if_due(recycle_after: int, recycle_growth: int) -> None:
-    """Called before a frame: when this process is due for recycling, ask its nanny for a fresh
-    one and hand the frame back to the scheduler (raises distributed.Reschedule)."""
+    """Called before a frame: when this process is due for recycling (0 turns a limit off), ask
+    its nanny for a fresh one and hand the frame back to the scheduler (raises Reschedule)."""
     from distributed import Reschedule, get_worker
 
     with _LOCK:
         grown = recycle_growth and _RECYCLING["rss_start"] and rss_bytes() - _RECYCLING["rss_start"] > recycle_growth
-        if not (_RECYCLING["frames"] >= recycle_after or grown):
+        if not ((recycle_after and _RECYCLING["frames"] >= recycle_after) or grown):
             return
         worker = get_worker()
         if worker.nanny is None:  # nobody could start the replacement: keep this process
@@ -139,7 +138,7 @@ def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bo
     """One frame on a Dask worker: (the record, the EXR bytes or None with shared output).
     `recycle`: (frames, bytes of growth) after which this worker process is replaced; 0 never."""
     if recycle[0] or recycle[1]:
-        _recycle_if_due(recycle[0] or 1 << 62, recycle[1])
+        _recycle_if_due(*recycle)
     mi = _mitsuba(setup)
     with _LOCK:  # growth counts from here, the worker set up, as for local workers
         _RECYCLING["rss_start"] = _RECYCLING["rss_start"] or rss_bytes()
@@ -198,10 +197,9 @@ class DaskExecutor:
         self.setup = dataclasses.replace(setup, scene=None)
         self.shared_output = shared_output
         self.recycle = (recycle_after, recycle_growth)
-        # The frame timeout (farm.frame_limit): a task seen running longer has its worker
-        # restarted; after `retries` such restarts the frame fails with the reason.
-        self.frame_timeout, self.retries = frame_timeout, retries
-        self._recent_seconds: deque[float] = deque(maxlen=101)
+        # A task seen running past the frame timeout has its worker restarted; after `retries`
+        # such restarts the frame fails with the reason.
+        self.frame_timeout, self.retries = FrameTimeout(frame_timeout), retries
         self._running_since: dict[str, float] = {}  # Dask key -> when first seen processing
         self._timeouts: dict[float, int] = {}  # frame -> workers restarted for it
         self._last_limit = 0.0
@@ -302,7 +300,7 @@ class DaskExecutor:
     def _restart_overdue(self, busy: dict[str, str], now: float) -> None:
         """Restart the workers of tasks running past the frame timeout (a hung frame would hold
         its worker for ever); a frame that timed out `retries` + 1 times fails."""
-        limit = frame_limit(self.frame_timeout, self._recent_seconds)
+        limit = self.frame_timeout.limit()
         if limit is None:
             return
         for key, since in list(self._running_since.items()):
@@ -367,7 +365,7 @@ class DaskExecutor:
                 with atomic_path(Path(task.out_dir) / record["file"], ".exr.tmp") as tmp:
                     tmp.write_bytes(data)
             fut.dask_future = None  # the result is here: let the worker drop its copy (and recycle)
-            self._recent_seconds.append(record["seconds"])
+            self.frame_timeout.finished(record["seconds"])
             fut.set_result(record)
         except Exception as exc:  # noqa: BLE001 - the frame's Future carries every failure
             if not fut.done():  # e.g. writing the EXR bytes here on a full disk

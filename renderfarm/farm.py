@@ -19,7 +19,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Collection, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
@@ -49,17 +49,27 @@ class FrameFailed(RenderError):
 AUTO_TIMEOUT_FLOOR = 600.0  # seconds: the automatic frame timeout never goes below this
 
 
-def frame_limit(timeout: float | None, recent_seconds: Collection[float]) -> float | None:
-    """How long a frame may run before its worker is killed: the explicit `timeout` (0: no
-    limit), or automatically (None) 20 times the median of the recent frames' seconds, at least
-    AUTO_TIMEOUT_FLOOR, once 3 have finished. A hung frame (a deadlock in the renderer) cannot
-    stall a night's run, and a slow one is safe."""
-    if timeout is not None:
-        return timeout or None
-    if len(recent_seconds) < 3:
-        return None
-    ordered = sorted(recent_seconds)
-    return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
+class FrameTimeout:
+    """How long a frame may run before its worker is killed (locally) or restarted (on Dask):
+    the explicit `timeout` (0: no limit), or automatically (None) 20 times the median of the
+    last frames' seconds, at least AUTO_TIMEOUT_FLOOR, once 3 have finished. A hung frame (a
+    deadlock in the renderer) cannot stall a night's run, and a slow one is safe."""
+
+    def __init__(self, timeout: float | None = None) -> None:
+        self.timeout = timeout
+        self._recent: deque[float] = deque(maxlen=101)  # finished frames' seconds
+
+    def finished(self, seconds: float) -> None:
+        """A frame took `seconds` (feeds the automatic limit)."""
+        self._recent.append(seconds)
+
+    def limit(self) -> float | None:
+        if self.timeout is not None:
+            return self.timeout or None
+        if len(self._recent) < 3:
+            return None
+        ordered = sorted(self._recent)
+        return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
 
 
 @dataclass(slots=True)
@@ -84,10 +94,7 @@ class LocalExecutor:
     def __init__(self, setup: WorkerSetup, workers: int, *, recycle_after: int = 200,
                  recycle_growth: int = 1 << 30, prefetch: int = 1, frame_timeout: float | None = None) -> None:
         self.setup = setup
-        # Seconds a frame may run before its worker is killed and the frame retried: None is the
-        # automatic limit (frame_limit()), 0 none.
-        self.frame_timeout = frame_timeout
-        self._recent_seconds: deque[float] = deque(maxlen=101)  # finished frames, for that limit
+        self.frame_timeout = FrameTimeout(frame_timeout)  # past it a frame's worker is killed
         self.size = max(1, workers)
         self.depth = 1 + max(0, prefetch)  # frames a worker holds: the one it renders + prefetched
         self.recycle_after = recycle_after
@@ -162,12 +169,8 @@ class LocalExecutor:
         if not self.thread.is_alive() and not self.thread.ident:
             self.thread.start()
 
-    def frame_limit(self) -> float | None:
-        """How long a frame may run now (frame_limit())."""
-        return frame_limit(self.frame_timeout, self._recent_seconds)
-
     def _kill_overdue(self) -> None:
-        limit = self.frame_limit()
+        limit = self.frame_timeout.limit()
         if limit is None:
             return
         now = time.monotonic()
@@ -274,7 +277,7 @@ class LocalExecutor:
         w.rss = message[2]
         w.done += 1
         if kind == "done":
-            self._recent_seconds.append(message[1]["seconds"])
+            self.frame_timeout.finished(message[1]["seconds"])
             fut.set_result(message[1])
         else:
             fut.set_exception(FrameFailed(message[1], stops_run=message[3]))

@@ -479,18 +479,15 @@ def test_a_hung_frame_is_killed_after_the_frame_timeout_and_retried(tmp_path: Pa
 
 
 def test_the_automatic_frame_timeout_follows_the_frame_times() -> None:
-    setup = WorkerSetup("scene.bsdl3", "auto", "scalar_rgb", None, 1)
-    auto, fixed, never = (farm.LocalExecutor(setup, 1, frame_timeout=t) for t in (None, 5.0, 0.0))
-    try:
-        assert auto.frame_limit() is None  # nothing known before 3 frames: the first ones compile
-        auto._recent_seconds.extend([0.2, 0.3, 0.25])
-        assert auto.frame_limit() == farm.AUTO_TIMEOUT_FLOOR  # short frames: the floor
-        auto._recent_seconds.extend([100.0] * 10)
-        assert auto.frame_limit() == 2000.0  # 20x the median
-        assert fixed.frame_limit() == 5.0 and never.frame_limit() is None
-    finally:
-        for e in (auto, fixed, never):
-            e.shutdown()
+    auto = farm.FrameTimeout()
+    assert auto.limit() is None  # nothing known before 3 frames: the first ones compile
+    for seconds in (0.2, 0.3, 0.25):
+        auto.finished(seconds)
+    assert auto.limit() == farm.AUTO_TIMEOUT_FLOOR  # short frames: the floor
+    for _ in range(10):
+        auto.finished(100.0)
+    assert auto.limit() == 2000.0  # 20x the median
+    assert farm.FrameTimeout(5.0).limit() == 5.0 and farm.FrameTimeout(0.0).limit() is None
 
 
 def test_an_interrupt_during_long_frames_ends_the_run_at_once(tmp_path: Path) -> None:
