@@ -262,7 +262,7 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
     from .progress import Progress
     from .quality import resolve_quality
     from .render import frame_filename
-    from .translate import RenderSettings, fallback_warnings
+    from .translate import NO_CAMERA, RenderSettings, fallback_warnings
     from .worker import FrameTask, WorkerSetup
 
     parsed = _parse(scene, strict, preprocessor)  # fail fast, before any worker starts
@@ -275,10 +275,9 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
             frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
         else:
             frames = parse_frames(frames_spec)
-        if first_camera(parsed) is None and pose(parsed, frames[0], compat=compat).camera is None:
-            # Checked here, not in every worker for every frame.
-            raise RenderError(f"{scene}: the scene has no camera that is on (the original: 'camera declaration "
-                              f"missing')")
+        pose_cache: dict = {}  # the main process's poses (checks, fingerprints) share one pose plan
+        if first_camera(parsed) is None and pose(parsed, frames[0], compat=compat, cache=pose_cache).camera is None:
+            raise RenderError(f"{scene}: {NO_CAMERA}")  # here, not in every worker for every frame
         preset = resolve_quality(quality, spp=spp, max_depth=max_depth, denoise=denoise,
                                  denoise_quality=denoise_quality, resolution_given=resolution is not None)
         settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),
@@ -320,12 +319,12 @@ def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: st
                                           recycle_growth=recycle_growth << 20, frame_timeout=frame_timeout)
             # Workers boot (Python, Mitsuba, the scene) while the fingerprints are computed here;
             # frames already recorded as done probably need no worker at all.
-            unrecorded = sum(1 for f in frames if frame_filename(f) not in manifest.frames
-                             or manifest.frames[frame_filename(f)].status != "done")
+            unrecorded = sum(1 for f in frames if getattr(manifest.frames.get(frame_filename(f)), "status", None)
+                             != "done")
             executor.prestart(min(count, unrecorded) if not force else count)
-        fingerprints = farm.frame_fingerprints(parsed, frames, settings, choice.variant, seed, run_fp)
+        fingerprints = farm.frame_fingerprints(parsed, frames, settings, choice.variant, seed, run_fp, pose_cache)
         if not log_json:
-            for warning in fallback_warnings(pose(parsed, frames[0], compat=compat)):
+            for warning in fallback_warnings(pose(parsed, frames[0], compat=compat, cache=pose_cache)):
                 click.echo(f"warning: {warning}", err=True)
         if settings.denoise:
             # Checked here, while the workers start up (the import loads OIDN, ~0.1 s), and before

@@ -473,11 +473,11 @@ class FrameFingerprints(Mapping):
     animation's 43,200 frames take 15 s to fingerprint)."""
 
     def __init__(self, scene, frames: list[float], settings: RenderSettings, variant: str,  # noqa: ANN001
-                 base_seed: int, run: dict[str, Any]) -> None:
+                 base_seed: int, run: dict[str, Any], pose_cache: dict | None = None) -> None:
         self.scene, self.frames, self.settings = scene, frames, settings
         self.variant, self.base_seed, self.run = variant, base_seed, run
         self._known: dict[float, str] = {}
-        self._pose_cache: dict = {}
+        self._pose_cache = {} if pose_cache is None else pose_cache  # shareable with the caller's poses
 
     def __getitem__(self, frame: float) -> str:
         fp = self._known.get(frame)
@@ -498,6 +498,6 @@ class FrameFingerprints(Mapping):
 
 
 def frame_fingerprints(scene, frames: list[float], settings: RenderSettings, variant: str, base_seed: int,  # noqa: ANN001
-                       run: dict[str, Any]) -> FrameFingerprints:
+                       run: dict[str, Any], pose_cache: dict | None = None) -> FrameFingerprints:
     """The frames' fingerprints (FrameFingerprints: computed as they are asked for)."""
-    return FrameFingerprints(scene, frames, settings, variant, base_seed, run)
+    return FrameFingerprints(scene, frames, settings, variant, base_seed, run, pose_cache)

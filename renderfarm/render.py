@@ -14,7 +14,7 @@ import numpy as np
 import bsdl
 from bsdl.pose import PosedScene, pose
 
-from . import RenderError, versions
+from . import versions
 from .compositing import composite_background
 from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp, denoise_frame
 from .exr import write_exr
@@ -190,9 +190,7 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     """Render one frame of a parsed scene into `out_dir` (atomically)."""
     started = time.perf_counter()
     cache = cache if cache is not None else {}
-    posed = pose(scene, frame, compat=settings.compat, cache=cache)
-    if posed.camera is None:
-        raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
+    posed = pose(scene, frame, compat=settings.compat, cache=cache)  # translate() checks the camera
     settings = frame_settings(scene, frame, settings, variant, base_seed)
     seed = settings.seed
     memo = cache.setdefault("translation-memo", TranslationMemo())

@@ -231,13 +231,16 @@ def _merged(group_key: Any, meshes: list, memo: TranslationMemo | None) -> tuple
     return memo.get(key, build)
 
 
+NO_CAMERA = "the scene has no camera that is on (the original: 'camera declaration missing')"
+
+
 def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None = None) -> dict[str, Any]:
     """The scene description for one posed frame (see the module docstring). With a `memo`
     kept across the frames of one scene, unchanged material groups are not merged again."""
     if memo is not None:
         memo.advance()
     if posed.camera is None:
-        raise RenderError("the scene has no camera that is on (the original: 'camera declaration missing')")
+        raise RenderError(NO_CAMERA)
     width, height = resolution_of(posed, settings)
     desc: dict[str, Any] = {
         "type": "scene",
