@@ -5,8 +5,8 @@ OIDN's `RT` filter takes the noisy HDR colour and two auxiliary images of the fi
 (world space; OIDN accepts world or camera space, any length, components in [-1, 1]). Both are
 averaged over the pixel's samples with the same box filter as the colour.
 
-How they are rendered (measured, llvm 256x256): `aov_integrator(path)` as the scene's integrator
-gives R G B A | albedo | normal in one (H, W, 10) render, but costs ~2.2x the path render; a second
+How they are rendered (measured, llvm 256x256): the aov integrator wrapping the path one as the
+scene's integrator gives R G B A | albedo | normal in one (H, W, 10) render, but costs ~2.2x the path render; a second
 pass over the same loaded scene, `mi.render(scene, integrator=<aux_integrator()>, seed, spp)`,
 gives (H, W, 6) albedo | normal for 33-46 % of the path render, bit-identical to the one-pass
 AOVs. The renderer uses the second pass. In scalar_rgb the aov integrator costs ~10x a path
@@ -29,11 +29,6 @@ from . import RenderError
 
 AOVS = "albedo:albedo,nn:sh_normal"
 AUX_CHANNELS = 6  # albedo R, G, B, normal X, Y, Z
-
-
-def aov_integrator(path_integrator: dict[str, Any]) -> dict[str, Any]:
-    """The integrator dict that renders `path_integrator`'s RGBA plus the albedo and normal AOVs."""
-    return {"type": "aov", "aovs": AOVS, "integrator": dict(path_integrator)}
 
 
 def aux_integrator() -> dict[str, Any]:

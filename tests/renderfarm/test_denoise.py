@@ -12,7 +12,7 @@ import pytest
 from bsdl.parser import parse
 from bsdl.pose import pose
 from renderfarm import RenderError, backend
-from renderfarm.denoise import AOVS, Denoiser, aov_integrator, aux_integrator, aux_layers
+from renderfarm.denoise import AOVS, Denoiser, aux_integrator, aux_layers
 from renderfarm.translate import RenderSettings, load, translate
 
 SWING = Path(__file__).resolve().parents[2] / "scenes" / "swing.bsdl3"
@@ -33,8 +33,8 @@ def swing():
 def _scene(mi, posed, spp: int, one_pass: bool = False):  # noqa: ANN001, ANN202
     settings = RenderSettings(spp=spp, resolution=(SIZE, SIZE), python_plugins=mi.variant() != "scalar_rgb")
     desc = translate(posed, settings)
-    if one_pass:
-        desc["integrator"] = aov_integrator(desc["integrator"])
+    if one_pass:  # the alternative the renderer measured and does not use (renderfarm.denoise)
+        desc["integrator"] = {"type": "aov", "aovs": AOVS, "integrator": desc["integrator"]}
     return load(desc, mi)
 
 
@@ -45,12 +45,8 @@ def _two_pass(mi, posed, spp: int, seed: int) -> tuple[np.ndarray, np.ndarray]: 
     return color, aux
 
 
-def test_integrator_dicts_add_albedo_and_shading_normal():
-    path = {"type": "path", "max_depth": 6}
-    wrapped = aov_integrator(path)
-    assert wrapped == {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": path}
-    assert wrapped["integrator"] is not path  # the caller's dict is not shared
-    assert aux_integrator() == {"type": "aov", "aovs": AOVS}
+def test_the_aux_pass_renders_albedo_and_shading_normal():
+    assert aux_integrator() == {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"}
 
 
 def test_one_pass_render_is_rgba_then_albedo_then_normal(mi, swing):
