@@ -1,5 +1,8 @@
 """Parse speed, end to end (preprocess + lex + LALR parse + build): MB/s on the largest corpus
-scenes and on a generated 2 MB scene. Figures go into bench/README.md; nothing here asserts.
+scenes, on a generated 2 MB scene and on two generated one-line scenes (50,000 specifiers; 8,000
+specifiers with two warnings each), where per-line or per-warning work would be quadratic
+(tests/bsdl/test_fuzz.py only checks that they end). Figures go into bench/README.md; nothing
+here asserts.
 
     .venv/bin/python bench/parse.py [--repeat N] [--pcpp]
 """
@@ -51,6 +54,12 @@ def generated_scene(path: Path, target_bytes: int = 2_000_000, seed: int = 1) ->
     return path
 
 
+def one_line_scene(path: Path, specifier: str, count: int) -> Path:
+    """`count` copies of `specifier` on one line (a list, so that the scene is one object)."""
+    path.write_text("using 3D; list { " + (specifier + " ") * count + "};")
+    return path
+
+
 def measure(path: Path, repeat: int, preprocessor: str) -> tuple[float, float, int]:
     times = []
     objects = 0
@@ -72,6 +81,8 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     files = sorted((p for p in CORPUS.rglob("*.bsdl3") if p.stat().st_size > 5000), key=lambda p: -p.stat().st_size)[:4]
     files.append(generated_scene(OUT / "generated-2MB.bsdl3"))
+    files.append(one_line_scene(OUT / "one-line-1MB.bsdl3", "sphere(1, [0,0,0]);", 50_000))
+    files.append(one_line_scene(OUT / "one-line-warnings.bsdl3", "sphere(1e5, [0,0,0]);", 8_000))
     engines = ["cpp"] + (["pcpp"] if args.pcpp else [])
     print(f"{'scene':<44} {'engine':<6} {'MB':>6} {'best s':>8} {'MB/s':>7} {'objects':>8}")
     rates = []

@@ -1,6 +1,6 @@
 """The BSDL 3D keyword registry: every keyword and attribute of the reference with its signature.
 
-This is the data half of BOOGA's `BSDLParserInit.C` registrations; `builder.py` holds the
+This is the data half of BOOGA's `BSDLParserInit.C` registrations; `bsdl/builder/` holds the
 behaviour. Roles say what a built specifier is, `accepts` what a keyword takes as children.
 """
 

@@ -1,7 +1,12 @@
-"""parse(path) -> Scene: preprocess, lex, LALR-parse and build in one pass."""
+"""parse(path) -> Scene: preprocess, lex, LALR-parse and build in one pass.
+
+The parser owns loading other files: `#include` goes through the preprocessor, and a `file`
+proxy's scene is parsed here too, through the loader handed to the builder at reset, with the
+caller's options (preprocessor; strictness through the shared diagnostics)."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import threading
@@ -10,10 +15,10 @@ from pathlib import Path
 from lark import Lark
 from lark.exceptions import UnexpectedInput
 
-from . import nodes as n
 from .builder import SceneBuilder, SymbolTable
 from .errors import BSDLError, BSDLNameError, BSDLSyntaxError, Diagnostics, Loc
 from .lexer import BSDLLexer, SourceMap, Token, tokenize
+from .nodes import Object, Scene
 from .preprocess import preprocess
 
 GRAMMAR = Path(__file__).with_name("grammar.lark")
@@ -141,7 +146,7 @@ class _ParserPool:
 _POOL = _ParserPool()
 
 
-def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: str = "auto") -> n.Scene:
+def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: str = "auto") -> Scene:
     """Parse a BSDL 3D scene file into an immutable Scene (raises BSDLError on fatal problems;
     recoverable ones are in `Scene.warnings`, or raised when `strict`)."""
     diagnostics = Diagnostics(strict=strict)
@@ -152,22 +157,24 @@ def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: s
     except BSDLError as err:
         err.warnings = tuple(diagnostics.warnings)  # what was reported before the fatal problem
         raise
-    return n.Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size)
+    return Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size)
 
 
-def parse_into(path: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...]) -> list[n.Object]:
-    """Parse another file into an existing name table (`file` proxies share the original's table)."""
-    objects, _, _, _ = _parse_file(path, table, diagnostics, proxy_stack, "auto")
+def _parse_proxy(path: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...], *,
+                 engine: str) -> list[Object]:
+    """The builder's FileLoader: parse a `file` proxy's scene into the including file's name table
+    (as in the original), with its diagnostics and the preprocessor the caller chose."""
+    objects, _, _, _ = _parse_file(path, table, diagnostics, proxy_stack, engine)
     return objects
 
 
 def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...],
-                engine: str) -> tuple[list[n.Object], SceneBuilder, int, str]:
+                engine: str) -> tuple[list[Object], SceneBuilder, int, str]:
     source = preprocess(scene_file, diagnostics, engine)
     source_map = SourceMap(scene_file)
     source_map.text = source.text
     parser, builder = _POOL.get(len(proxy_stack))
-    builder.reset(source_map, diagnostics, scene_file, table, proxy_stack)
+    builder.reset(source_map, diagnostics, scene_file, table, proxy_stack, functools.partial(_parse_proxy, engine=engine))
     try:
         objects = parser.parse(tokenize(source.text, source_map, diagnostics))
     except (UnexpectedToken, UnexpectedInput) as exc:

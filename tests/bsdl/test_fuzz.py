@@ -10,7 +10,6 @@ import os
 import random
 import shutil
 import signal
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,14 +21,16 @@ import bsdl
 import bsdl.preprocess
 from bsdl.info import summarize
 from bsdl.keywords import KEYWORDS
+from bsdl.lexer import SourceMap
 
 CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"
 HAVE_CPP = shutil.which("cpp") is not None
 TEXT_SUFFIXES = {".bsdl3", ".inc", ".bsl", ".wrl"}
 FUZZ = settings(max_examples=150, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-# One parse of a small scene takes milliseconds; this only catches hangs (e.g. regex backtracking).
-PARSE_LIMIT_S = 20
+# One parse of a small scene takes milliseconds; this only catches hangs (e.g. regex backtracking),
+# so it is generous: a loaded machine must not trip it. Speed is measured in bench/parse.py.
+PARSE_LIMIT_S = 120
 
 
 class Timeout(Exception):
@@ -292,30 +293,36 @@ def test_five_megabyte_single_lines(tmp_path: Path) -> None:
 
 
 def test_one_megabyte_line_of_specifiers(tmp_path: Path) -> None:
+    """Within check_parse's hang limit; its speed is in bench/parse.py (one-line scene)."""
     path = tmp_path / "wide.bsdl3"
     path.write_text("using 3D; list { " + "sphere(1, [0,0,0]); " * 50_000 + "};")
-    started = time.perf_counter()
     scene = check_parse(path)
     assert len(scene.objects[0].items) == 50_000
-    assert time.perf_counter() - started < 15
 
 
-def test_many_warnings_on_one_line_stay_fast(tmp_path: Path) -> None:
-    """Locating each warning in a long line must not be quadratic."""
+def test_many_warnings_on_one_line_align_it_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Locating each warning in a long line must not be quadratic: the line is aligned with its
+    original once, not once per warning (counted, not timed)."""
+    alignments = []
+    real = SourceMap._alignment
+
+    def counting(self: SourceMap, out_line: int, loc: bsdl.Loc) -> list[int] | bool:
+        alignments.append(out_line)
+        return real(self, out_line, loc)
+
+    monkeypatch.setattr(SourceMap, "_alignment", counting)
     path = tmp_path / "warnings.bsdl3"
-    path.write_text("using 3D; " + "sphere(1e5, [0,0,0]); " * 8_000)
-    started = time.perf_counter()
+    path.write_text("using 3D; " + "sphere(1e5, [0,0,0]); " * 500)  # two warnings each
     scene = check_parse(path)
     assert len(scene.warnings) >= 1000
-    assert time.perf_counter() - started < 5
+    assert len(alignments) <= 2
 
 
 def test_unclosed_literal_parameter_list_does_not_backtrack(tmp_path: Path) -> None:
+    """Exponential backtracking over 200 vectors would never end: check_parse's limit catches it."""
     path = tmp_path / "unclosed.bsdl3"
     path.write_text("using 3D;\npolygon(" + ", ".join(["[0, 0, 0]"] * 200) + ";\n")
-    started = time.perf_counter()
     assert isinstance(check_parse(path), bsdl.BSDLSyntaxError)
-    assert time.perf_counter() - started < 5
 
 
 @pytest.mark.skipif(not HAVE_CPP, reason="the bomb test needs GNU cpp (pcpp is far too slow for it)")
@@ -324,11 +331,9 @@ def test_exponential_define_bomb(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     lines = ["using 3D;", "#define a0 1"] + [f"#define a{i} a{i - 1}+a{i - 1}" for i in range(1, 41)]
     path = tmp_path / "bomb.bsdl3"
     path.write_text("\n".join([*lines, "const x a40;"]) + "\n")
-    started = time.perf_counter()
-    err = check_parse(path)
+    err = check_parse(path)  # refused within check_parse's hang limit, not expanded to 2^40 terms
     assert isinstance(err, bsdl.BSDLLimitError)
     assert "runaway" in err.message or "exceeds" in err.message
-    assert time.perf_counter() - started < 15
     # a small expansion within the limit is fine
     path.write_text("\n".join([*lines[:14], "const x a12;", "sphere(x, [0,0,0]);"]) + "\n")
     scene = check_parse(path)

@@ -17,6 +17,7 @@ import materials as M
 from bsdl import nodes as n
 from bsdl.errors import Loc
 from bsdl.pose import PosedMaterial
+from materials import plugins
 from materials.images import read_netpbm
 
 LOC = Loc("test.bsdl3", 1, 1)
@@ -298,9 +299,17 @@ def test_builtin_only_mode_uses_no_python_plugins(mi, tmp_path):
             assert emitter["type"] == "area"
 
 
-def test_register_plugins_is_idempotent(mi):
+def test_register_plugins_is_idempotent(mi, monkeypatch):
+    """A second register_plugins() for the same variant registers nothing again."""
+    registered = []
+    for kind in ("bsdf", "texture", "emitter"):
+        monkeypatch.setattr(mi, f"register_{kind}", lambda name, factory: registered.append(name))
+    monkeypatch.setattr(plugins, "_REGISTERED", set())  # as in a fresh process
     M.register_plugins()
+    first = list(registered)
     M.register_plugins()
+    assert "boogaphong" in first and registered == first
+    monkeypatch.undo()  # the real registrations (made by the fixture) are back
     assert mi.load_dict({"type": "boogaphong", "kd": {"type": "rgb", "value": [0.1, 0.2, 0.3]}}) is not None
 
 

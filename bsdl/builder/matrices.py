@@ -1,8 +1,9 @@
 """Static BSDL transforms (translate, scale, rotate*, matrix) as 4x4 column-convention tuples.
 
-Used while parsing, where every object composes its transforms: plain tuples are several times
-cheaper than small numpy arrays there and keep the nodes immutable and hashable. The animation
-matrices (grow, turn, shear, tumble), evaluated per frame, are numpy in bsdl/transforms.py.
+Used while building, where every object composes its transforms: plain tuples are several times
+cheaper than small numpy arrays there and keep the nodes immutable and hashable. The keywords
+that make them are built in transforms.py; the animation matrices (grow, turn, shear, tumble),
+evaluated per frame, are numpy in bsdl/transforms.py.
 
 BSDL lists transforms in application order (row vectors: p' = p·M1·M2); in the column
 convention that is M = M2 @ M1, so each new transform multiplies from the left.
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .nodes import IDENTITY, Mat4, Vec3
+from ..nodes import IDENTITY, Mat4, Vec3
 
 
 def matmul(a: Mat4, b: Mat4) -> Mat4:
