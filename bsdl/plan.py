@@ -1,81 +1,39 @@
 """A compiled, vectorised pose for scenes with many animated objects (default mode).
 
-`pose.pose` walks the scene graph object by object; that costs tens of microseconds per
-animated object in Python. A `PosePlan` does the frame-independent work once per scene: it
-flattens the graph into items (shapes, material owners, cameras, lights), each with a chain of
-static matrices and animation slots, and packs every action into numpy arrays. Posing a frame
-is then a handful of array operations: ticks for all actions at once, all action matrices at
-once, then the chains. Scenes the plan cannot express exactly (cycle, morph and tumble nodes,
-default centres of animated children, and --compat booga, which needs the original's exact
-scalar rounding) use the walker; `pose` chooses, and tests check that both give the same frames.
+The walker (bsdl.pose) poses the scene graph object by object; that costs tens of microseconds
+per animated object in Python. A `PosePlan` does the frame-independent work once per scene: over
+the shared traversal (bsdl.traverse) it collects items (shapes, material owners, cameras,
+lights), each with a chain of static matrices and animation slots, and packs every action into
+an `ActionTable`. Posing a frame is then a handful of array operations: ticks for all actions at
+once, all action matrices at once, then the chains. Scenes the plan cannot express exactly
+(cycle, morph and tumble nodes, default centres of animated children, and --compat booga, which
+needs the original's exact scalar rounding) use the walker; `pose` chooses. In the default mode
+the walker evaluates move, grow, turn and shear with ActionTables too, so both give the same bits
+(tests/bsdl/test_pose_paths.py).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 
 from . import nodes as n
-from .functions import EPSILON, FUNCTION_NAMES
+from .actions import ActionTiming
+from .functions import EPSILON, FUNCTION_NAMES, ModellingFunction, aft, shape_each
+from .traverse import Chain, ChainGroups, Record, traverse
 
 _FN_INDEX = {name: i for i, name in enumerate(FUNCTION_NAMES)}
 _KIND_INDEX = {"move": 0, "grow": 1, "turn": 2, "shear": 3}
 
+SlotAction = tuple[int, n.Action, ModellingFunction, ActionTiming, "np.ndarray | None"]
+"""(slot, action, its function, its timing, its centre or None for the slot's default centre),
+in composition order within each slot."""
+
 
 class Unplannable(Exception):
     """The scene uses something the plan cannot evaluate exactly; the walker does it."""
-
-
-@dataclass(slots=True)
-class _Item:
-    chain_static: list[np.ndarray]  # S0, S1, ... (one more than slots)
-    chain_slots: list[int]
-
-
-def _vec_aft(start, end, step, S, E, x):  # noqa: ANN001, ANN202 - arrays in, array out
-    t_inside = start + ((x - S) / (E - S)) * (end - start)
-    stepped = step - EPSILON > 0
-    safe_step = np.where(stepped, step, 1.0)
-    t_inside = np.where(stepped, safe_step * np.floor(t_inside / safe_step + EPSILON), t_inside)
-    inside = (x < E - EPSILON) & (start < end)
-    return np.where(x <= S + EPSILON, start, np.where(inside, t_inside, end))
-
-
-def _vec_shape(fn, t, start):  # noqa: ANN001, ANN202
-    """The ten modelling functions for arrays (same operation order as bsdl.functions)."""
-    out = np.empty_like(t)
-    names = FUNCTION_NAMES
-    for i, name in enumerate(names):
-        sel = fn == i
-        if not sel.any():
-            continue
-        ts = t[sel]
-        if name == "const":
-            v = start[sel]
-        elif name == "id":
-            v = ts
-        elif name == "pulse":
-            v = np.where((ts < 0.25 - EPSILON) | (ts >= 0.75 - EPSILON), 0.0, 1.0)
-        elif name == "quad":
-            v = 4 * ts * ts - 4 * ts + 1
-        elif name == "saw":
-            v = np.where(ts + EPSILON >= 1, 0.0, ts)
-        elif name == "smoothstep":
-            v = ts * ts * (3 - 2 * ts)
-        elif name == "sqrt":
-            v = np.sqrt(np.abs(ts * 2 - 1))
-        elif name == "step":
-            v = np.where(ts < 0.5 - EPSILON, 0.0, 1.0)
-        elif name == "triangle":
-            v = np.where(ts < 0.5, 2 * ts, 2 - 2 * ts)
-        elif name == "sin":
-            v = np.sin(ts * math.pi * 20)
-        else:  # pragma: no cover - FUNCTION_NAMES and this list are kept in step by tests
-            raise AssertionError(name)
-        out[sel] = v
-    return out
 
 
 def _translations(v: np.ndarray) -> np.ndarray:
@@ -115,108 +73,22 @@ def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return m
 
 
-class PosePlan:
-    """The frame-independent part of posing one scene (see the module docstring)."""
+class ActionTable:
+    """The move, grow, turn and shear actions of some animation nodes ("slots"), packed into
+    arrays: ticks and matrices of all of them at a frame in a handful of array operations. The
+    plan holds one table for a whole scene; the walker one per animation node (the same
+    arithmetic, so both give the same bits)."""
 
-    def __init__(self, scene: n.Scene, poser) -> None:  # noqa: ANN001 - a pose._Poser
-        self.items: list[_Item] = []
-        self.slot_of: dict[int, int] = {}
-        self.slot_nodes: list[n.Animation] = []
-        self._actions: list[tuple[int, n.Action, object, object]] = []
-        self.poser = poser
-        self.records = self._walk(scene)
-        self._pack_actions()
-        self._pack_items()
-
-    # Compile: the same traversal as pose.pose, with animation nodes left symbolic.
-
-    def _slot(self, node: n.Animation) -> int:
-        key = id(node)
-        slot = self.slot_of.get(key)
-        if slot is not None:
-            return slot
-        if node.keyword not in _KIND_INDEX:
-            raise Unplannable(node.keyword)
-        slot = self.slot_of[key] = len(self.slot_nodes)
-        self.slot_nodes.append(node)
-        center = None
-        poser = self.poser
-        ordered = []
-        for action in node.actions:
-            if not poser._matching(node, action):
-                continue
-            fn, timing = poser._timing(action)
-            if node.keyword in ("grow", "turn", "shear") and action.center is None:
-                if center is None:
-                    if not all(poser.is_static(c) for c in poser.children(node)):
-                        raise Unplannable("default centre of an animated child")
-                    center = poser.center_of(node)
-            ordered.append((timing.startframe, action, fn, timing, center if action.center is None else
-                            np.array(action.center)))
-            # Frame-independent warnings the walker's per-kind functions would give.
-            axis_zero = action.axis is not None and math.sqrt(sum(x * x for x in action.axis)) < EPSILON
-            if node.keyword == "turn" and axis_zero:
-                poser.warn(f"{action.loc}: rotation: zero axis, no rotation")
-            elif node.keyword == "shear" and axis_zero:
-                poser.warn(f"{action.loc}: shear: zero axis, using the -z normal as BOOGA does")
-        ordered.sort(key=lambda a: a[0])  # stable: ties keep input order, as compose_actions
-        for _, action, fn, timing, c in ordered:
-            self._actions.append((slot, action, fn, timing, c))
-        return slot
-
-    def _walk(self, scene: n.Scene) -> list[tuple]:
-        """Returns records in pose order: ("shape", node, path, item, material), ("camera", node,
-        item), ("light", node, item); material = (materials, owner item) or None."""
-        poser = self.poser
-        records: list[tuple] = []
-        camera_found = False
-        stack = [(obj, [np.eye(4)], [], None, "") for obj in reversed(scene.objects)]
-        while stack:
-            node, statics, slots, material, path = stack.pop()
-            if isinstance(node, n.Animation) and node.on:
-                slot = self._slot(node)
-                statics, slots = statics + [np.eye(4)], slots + [slot]
-            else:
-                statics = statics[:-1] + [statics[-1] @ poser.local(node)]
-            here = f"{path}/{node.keyword}" if path else node.keyword
-
-            def item(statics: list = statics, slots: list = slots) -> int:
-                self.items.append(_Item(statics, slots))
-                return len(self.items) - 1
-
-            if node.materials:
-                material = (node.materials, item())
-            if isinstance(node, n.Primitive):
-                if not isinstance(node, n.NullObject):
-                    records.append(("shape", node, here, item(), material))
-                continue
-            if isinstance(node, n.Camera):
-                if not camera_found and node.on:
-                    camera_found = True
-                    records.append(("camera", node, item()))
-                continue
-            if isinstance(node, n.Light) and node.on:
-                records.append(("light", node, item()))
-            if isinstance(node, n.BuildingPart):
-                records.append(("unsupported", "building system"))
-                continue
-            if isinstance(node, n.MultiObject):
-                if node.child is not None:
-                    from .pose import replica_shifts
-
-                    for i, shift in reversed(replica_shifts(node)):
-                        stack.append((node.child, statics[:-1] + [statics[-1] @ shift], slots, material, f"{here}#{i}"))
-                continue
-            for child in reversed(poser.children(node)):
-                stack.append((child, statics, slots, material, here))
-        return records
-
-    def _pack_actions(self) -> None:
-        a = self._actions
+    def __init__(self, kinds: Sequence[str], actions: Sequence[SlotAction]) -> None:
+        """`kinds`: each slot's keyword; `actions`: see `SlotAction`. An action whose centre is
+        None takes the centre given to `matrices` (the walker's default centre at its frame)."""
+        a = actions
         count = len(a)
+        self.slots = len(kinds)
         self.a_slot = np.array([x[0] for x in a], dtype=np.int64)
-        self.a_kind = np.array([_KIND_INDEX[self.slot_nodes[x[0]].keyword] for x in a], dtype=np.int64)
+        self.a_kind = np.array([_KIND_INDEX[kinds[x[0]]] for x in a], dtype=np.int64)
         self.a_fn = np.array([_FN_INDEX[x[2].name] for x in a], dtype=np.int64)
+        self.present = sorted(set(self.a_fn.tolist()))  # the functions used, for shape_each
         self.f_start = np.array([x[2].start for x in a], dtype=float)
         self.f_end = np.array([x[2].end for x in a], dtype=float)
         self.f_step = np.array([x[2].step for x in a], dtype=float)
@@ -228,8 +100,9 @@ class PosePlan:
         axis = np.zeros((count, 3))
         center = np.zeros((count, 3))
         alpha = np.zeros(count)
+        self.a_default = np.zeros(count, dtype=bool)
         for i, (slot, action, _, _, c) in enumerate(a):
-            kind = self.slot_nodes[slot].keyword
+            kind = kinds[slot]
             if kind == "move":
                 vec[i] = action.direction
             elif kind == "grow":
@@ -242,6 +115,9 @@ class PosePlan:
                 axis[i] = action.axis
             if c is not None:
                 center[i] = c
+            elif kind != "move":
+                self.a_default[i] = True
+        self.needs_centre = bool(self.a_default.any())
         self.a_vec, self.a_axis, self.a_center, self.a_alpha = vec, axis, center, alpha
         # Position of each action within its slot, for composing in order.
         order = np.zeros(count, dtype=np.int64)
@@ -273,26 +149,11 @@ class PosePlan:
         self._after = self._F(r, self.E[r])
         self._gain = self._after - self._F(r, self.S[r])
 
-    def _pack_items(self) -> None:
-        """Group items by animation depth; each level multiplies one slot and one static."""
-        self.static_items = []
-        self.levels: dict[int, tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]] = {}
-        by_depth: dict[int, list[int]] = {}
-        for i, it in enumerate(self.items):
-            by_depth.setdefault(len(it.chain_slots), []).append(i)
-        for depth, idx in by_depth.items():
-            statics = [np.stack([self.items[i].chain_static[j] for i in idx]) for j in range(depth + 1)]
-            # None marks a level whose static matrices are all the identity (no multiply needed).
-            statics = [None if np.array_equal(st, np.broadcast_to(np.eye(4), st.shape)) else st for st in statics]
-            slots = [np.array([self.items[i].chain_slots[j] for i in idx], dtype=np.int64) for j in range(depth)]
-            self.levels[depth] = (np.array(idx, dtype=np.int64), statics, slots)
-
-    # Evaluate.
-
     def _F(self, sel: np.ndarray | slice, v: np.ndarray) -> np.ndarray:
-        """f(AFT(S, E, v)) for the actions `sel`."""
-        return _vec_shape(self.a_fn[sel], _vec_aft(self.f_start[sel], self.f_end[sel], self.f_step[sel],
-                                                   self.S[sel], self.E[sel], v), self.f_start[sel])
+        """f(AFT(S, E, v)) for the actions `sel` (bsdl.functions, elementwise)."""
+        start = self.f_start[sel]
+        t = aft(start, self.f_end[sel], self.f_step[sel], self.S[sel], self.E[sel], v)
+        return shape_each(self.a_fn[sel], t, start, self.present)
 
     def ticks(self, frame: float) -> np.ndarray:
         """computeTicks for every action at `frame` (spec 2.3, same operation order)."""
@@ -320,12 +181,15 @@ class PosePlan:
             out[r] = value
         return out
 
-    def node_matrices(self, frame: float) -> np.ndarray:
-        """The animation matrix of every slot at `frame`."""
+    def matrices(self, frame: float, centre: np.ndarray | None = None) -> np.ndarray:
+        """The animation matrix of every slot at `frame`; `centre` is the default centre of the
+        actions that have none (a table with such actions has one slot: the walker's)."""
         k = self.ticks(frame)
         count = len(k)
         mats = np.empty((count, 4, 4))
         c = self.a_center
+        if centre is not None and self.needs_centre:
+            c = np.where(self.a_default[:, None], centre, c)
         kinds = self.a_kind
         sel = kinds == 0
         if sel.any():
@@ -346,7 +210,7 @@ class PosePlan:
             sh[:, 0, 2] = self.a_vec[idx, 0] * k[idx]
             sh[:, 1, 2] = self.a_vec[idx, 1] * k[idx]
             mats[idx] = _about(self.shear_back @ sh @ self.shear_to, c[idx])
-        slots = np.tile(np.eye(4), (len(self.slot_nodes), 1, 1))
+        slots = np.tile(np.eye(4), (self.slots, 1, 1))
         for j in range(self.max_order):
             sel = self.a_order == j
             if j == 0:
@@ -355,15 +219,57 @@ class PosePlan:
                 slots[self.a_slot[sel]] = mats[sel] @ slots[self.a_slot[sel]]
         return slots
 
+
+class PosePlan:
+    """The frame-independent part of posing one scene (see the module docstring). It is the
+    traversal's compile-time strategy: animation nodes become slots, items keep their chains."""
+
+    def __init__(self, scene: n.Scene, poser) -> None:  # noqa: ANN001 - a pose._Poser (static matrices, children, centres)
+        self.items: list[Chain] = []
+        self.slot_of: dict[int, int] = {}
+        self.slot_nodes: list[n.Animation] = []
+        self._actions: list[SlotAction] = []
+        self.poser = poser
+        self.records: list[Record] = traverse(scene.objects, self)
+        self.table = ActionTable([node.keyword for node in self.slot_nodes], self._actions)
+        self.chains = ChainGroups(self.items)
+
+    # The traversal's questions, answered at compile time.
+
+    def children(self, node: n.Object) -> tuple[n.Object, ...]:
+        """As the walker (cycle and morph nodes that are on never get here: they are unplannable)."""
+        return self.poser.children(node)
+
+    def local(self, node: n.Object) -> np.ndarray:
+        """The node's static matrix, as the walker has it."""
+        return self.poser.local(node)
+
+    def item(self, chain: Chain) -> int:
+        """Keep the item's chain (its static products and slot numbers) for `worlds`."""
+        self.items.append(chain)
+        return len(self.items) - 1
+
+    def animation(self, node: n.Animation) -> int:
+        """The node's slot number; Unplannable for cycle, morph and tumble, and for a default
+        centre that moves with an animated child."""
+        key = id(node)
+        slot = self.slot_of.get(key)
+        if slot is not None:
+            return slot
+        if node.keyword not in _KIND_INDEX:
+            raise Unplannable(node.keyword)
+        ordered, warnings = self.poser.fixed_slot_actions(node)
+        for w in warnings:
+            self.poser.warn(w)
+        if ordered is None:
+            raise Unplannable("default centre of an animated child")
+        slot = self.slot_of[key] = len(self.slot_nodes)
+        self.slot_nodes.append(node)
+        self._actions.extend((slot, *a) for a in ordered)
+        return slot
+
+    # Evaluate.
+
     def worlds(self, frame: float) -> np.ndarray:
         """World matrices of all items at `frame`."""
-        slots = self.node_matrices(frame) if self.slot_nodes else np.zeros((0, 4, 4))
-        out = np.empty((len(self.items), 4, 4))
-        for depth, (idx, statics, slot_idx) in self.levels.items():
-            w = statics[0] if statics[0] is not None else np.broadcast_to(np.eye(4), (len(idx), 4, 4))
-            for j in range(depth):
-                w = slots[slot_idx[j]] if j == 0 and statics[0] is None else w @ slots[slot_idx[j]]
-                if statics[j + 1] is not None:
-                    w = w @ statics[j + 1]
-            out[idx] = w
-        return out
+        return self.chains.worlds(self.table.matrices(frame) if self.slot_nodes else np.zeros((0, 4, 4)))

@@ -4,6 +4,13 @@ Pure: the result depends only on the scene, the frame and the mode; nothing is c
 frame to the next (the original mutated its tree and its default centres lagged a frame).
 Inner animations are evaluated before an outer one needs their bounding box.
 
+Two ways to the same pose, over the one traversal of bsdl.traverse: the walker (`_Poser`, here)
+evaluates each node at the frame and does everything; the plan (bsdl.plan) compiles a scene once
+and poses every frame with array operations, for all but cycle, morph and tumble nodes, default
+centres of animated children and --compat booga. Both give the same records and the same world
+matrices (bit for bit: the walker evaluates move, grow, turn and shear with the plan's array
+arithmetic in the default mode), hence one hash, `PosedScene.hash`.
+
 Matrices are numpy float64 4x4 in the column-vector convention (p_world = M @ [x, y, z, 1]).
 """
 
@@ -23,12 +30,24 @@ from .cycle import cycle_index, morph_mix, morph_weight
 from .errors import BSDLLimitError
 from .functions import EPSILON, ModellingFunction
 from .nurbs import InterpolationCurve, NurbsCurve, NurbsError
+from .plan import ActionTable, PosePlan, Unplannable
 from .transforms import compose_actions, grow, move, shear, tumble, turn
+from .traverse import (
+    MAX_DEPTH,
+    MAX_SHAPES,
+    Chain,
+    ChainGroups,
+    Record,
+    replica_offsets,
+    replica_shifts,
+    traverse,
+    unsupported_warnings,
+)
 
-# Deepest chain of objects (nesting plus definitions used inside definitions) a pose will walk.
-MAX_DEPTH = 400
-# A scene whose definitions multiply out to more shapes than this is refused, not expanded.
-MAX_SHAPES = 5_000_000
+__all__ = [
+    "MAX_DEPTH", "MAX_SHAPES", "PosedCamera", "PosedLight", "PosedMaterial", "PosedScene", "PosedShape",
+    "camera_frame", "material_record", "pose", "primitive_box", "replica_shifts", "shape_params", "to_json",
+]
 
 _EMPTY = (np.full(3, np.inf), np.full(3, -np.inf))
 
@@ -87,66 +106,99 @@ class PosedShape:
         return self.bbox[1]
 
 
+class _Digest:
+    """The digest of a pose's shape records (`_records_digest`), made when a hash first needs it.
+    A plan's frames share one. The walker's frames share the scene's last one while their records
+    are the same: same node objects (which the cache keeps alive), paths and item numbers."""
+
+    __slots__ = ("value", "cache")
+
+    def __init__(self, cache: dict | None = None) -> None:
+        self.value: str | None = None
+        self.cache = cache
+
+    def of(self, records: tuple) -> str:
+        """The digest of `records`."""
+        if self.value is None:
+            last = self.cache.get("digest") if self.cache is not None else None
+            if last is not None and _same_records(last[0], records):
+                self.value = last[1]
+            else:
+                self.value = _records_digest(records)
+                if self.cache is not None:
+                    self.cache["digest"] = (records, self.value)
+        return self.value
+
+
+def _same_records(a: tuple, b: tuple) -> bool:
+    return len(a) == len(b) and all(
+        x[0] is y[0] and x[1] == y[1] and x[2] == y[2]
+        and (x[3] is y[3] or (x[3] is not None and y[3] is not None and x[3][0] is y[3][0] and x[3][1] == y[3][1]))
+        for x, y in zip(a, b))
+
+
 @dataclass(frozen=True, slots=True)
 class PosedScene:
     """Everything the renderer sees at one frame. `shapes` are in document pre-order, one per
-    instance of a define. A scene posed through a PosePlan builds its PosedShape objects only
-    when asked; `shape_worlds` gives all world matrices as one (N, 4, 4) array either way."""
+    instance of a define, built only when asked; `shape_worlds` gives all their world matrices as
+    one (N, 4, 4) array. Walker and plan both fill it with the traversal's shape records and the
+    world matrix of every item (bsdl.traverse), from which `hash` is computed."""
 
     frame: float
     camera: PosedCamera | None
     lights: tuple[PosedLight, ...]
-    _shapes: list = field(repr=False, compare=False)  # [tuple of PosedShape] or [records, worlds]
+    _records: tuple = field(repr=False, compare=False)  # (node, path, item, material) per shape
+    _worlds: np.ndarray = field(repr=False, compare=False)  # (items, 4, 4): every item's world matrix
     warnings: tuple[str, ...] = ()
     compat: str | None = None
+    _static: _Digest = field(default_factory=_Digest, repr=False, compare=False)  # of _records; a plan's frames share one
+    # A pose only the walker can make (--compat booga; cycle, morph, tumble or animated default
+    # centres): hashed from its whole JSON, as every walker pose was before the plan and the
+    # walker shared one traversal, so that output folders fingerprinted then stay current.
+    walker_only: bool = field(default=False, repr=False, compare=False)
     _hash: list = field(default_factory=list, repr=False, compare=False)
-    _static_digest: str | None = field(default=None, repr=False, compare=False)
     _built: list = field(default_factory=list, repr=False, compare=False)  # PosedShapes made on demand
 
     @property
     def shapes(self) -> tuple[PosedShape, ...]:
-        if len(self._shapes) == 1:
-            return self._shapes[0]
+        """One PosedShape per shape, in document pre-order."""
         if not self._built:
-            records, worlds = self._shapes
+            worlds = self._worlds
             self._built.append(tuple(
                 PosedShape(node.keyword, path, node, worlds[item],
                            None if material is None else PosedMaterial(material[0], worlds[material[1]]))
-                for node, path, item, material in records
+                for node, path, item, material in self._records
             ))
         return self._built[0]
 
     @property
     def shape_worlds(self) -> np.ndarray:
-        if len(self._shapes) == 2:
-            records, worlds = self._shapes
-            return worlds[[r[2] for r in records]] if records else np.zeros((0, 4, 4))
-        shapes = self._shapes[0]
-        return np.array([s.to_world for s in shapes]) if shapes else np.zeros((0, 4, 4))
+        """The shapes' world matrices, (N, 4, 4)."""
+        if not self._records:
+            return np.zeros((0, 4, 4))
+        return self._worlds[[r[2] for r in self._records]]
 
     @property
     def hash(self) -> str:
-        """A stable hash of everything the renderer sees (not the frame value itself)."""
-        if not self._hash and self._static_digest is not None and len(self._shapes) == 2:
-            # Posed through a PosePlan: what is fixed per scene (types, paths, parameters,
-            # materials) was digested once; per frame only the matrices and the camera and lights
-            # are hashed (1.5 s -> a few ms for 10,000 shapes).
-            _, worlds = self._shapes
-            digest = hashlib.sha256(self._static_digest.encode())
-            digest.update(_quantized(worlds).tobytes())
-            extra = to_json(replace(self, _shapes=[()], _hash=[], _built=[]))
-            extra.pop("frame")
-            digest.update(json.dumps(_rounded(extra), sort_keys=True, separators=(",", ":"),
-                                     default=_json_default).encode())
-            self._hash.append(digest.hexdigest()[:20])
-        if not self._hash:
+        """A stable hash of everything the renderer sees (not the frame value itself), the same
+        whether the walker or the plan posed it: the shapes' types, paths, parameters and material
+        records with their item numbers, every item's world matrix (rounded to 30 bits), the
+        camera and the lights. Matrices and floats are rounded so that last-bit differences
+        between machines (FMA, BLAS) do not make a frame look stale. What a plan's frames share is
+        digested once per plan (1.5 s -> a few ms per frame for 10,000 shapes). A walker-only pose
+        (`walker_only`: no plan can make it, so no other path must agree with it) keeps the
+        whole-JSON hash it has always had."""
+        if not self._hash and self.walker_only:
             data = to_json(self)
             data.pop("frame")
             data.pop("hash", None)
-            # Rounded so that last-bit differences between machines (FMA, BLAS) do not make a
-            # frame look stale; 10 significant digits is far below anything visible.
-            text = json.dumps(_rounded(data), sort_keys=True, separators=(",", ":"), default=_json_default)
-            self._hash.append(hashlib.sha256(text.encode()).hexdigest()[:20])
+            self._hash.append(hashlib.sha256(_canonical_text(data).encode()).hexdigest()[:20])
+        if not self._hash:
+            digest = hashlib.sha256(self._static.of(self._records).encode())
+            digest.update(_quantized(self._worlds).tobytes())
+            view = {"camera": _camera_json(self.camera), "lights": _lights_json(self.lights), "shapes": []}
+            digest.update(_canonical_text(view).encode())
+            self._hash.append(digest.hexdigest()[:20])
         return self._hash[0]
 
 
@@ -221,24 +273,46 @@ def primitive_box(node: n.Object) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------------------ the walk
 
 
-class _Poser:
-    """One pose call: memoised animation matrices and bounds for this frame only."""
+_TABLE_KINDS = ("move", "grow", "turn", "shear")  # what bsdl.plan.ActionTable evaluates
 
-    def __init__(self, frame: float, compat: bool, cache: dict) -> None:
+
+class _Poser:
+    """One pose call, and the traversal's strategy at its frame: memoised animation matrices,
+    bounds and shown children for this frame only; `cache` keeps what is frame-independent."""
+
+    def __init__(self, frame: float, compat: bool, cache: dict, objects: tuple[n.Object, ...] = ()) -> None:
         self.frame = float(frame)
         self.compat = compat
-        self.cache = cache  # per-scene, frame-independent: validated actions and curves
+        self.cache = cache  # per-scene, frame-independent: validated actions, curves, matrices, tables
+        self.objects = objects  # the scene's, for the table of all its animation nodes (`_batch`)
+        self.batch_matrices: np.ndarray | None = None  # that table's matrices at this frame, once needed
         self.matrices: dict[int, np.ndarray] = {}
         self.bounds: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.shown: dict[int, tuple[n.Object, ...]] = {}
         self.warnings: dict[str, None] = {}
+        self.items: list[Chain] = []  # the traversal's items, in its numbering
+        self.slot_of: dict[int, int] = {}  # animation node -> its matrix in slot_matrices
+        self.slot_matrices: list[np.ndarray] = []
+        # Nodes a morph made at this frame: their ids are only valid during this call, so they are
+        # never looked up in, nor stored into, the per-scene cache.
+        self.transient: set[int] = set()
 
     def warn(self, message: str) -> None:
         self.warnings[message] = None
 
-    # Which children are traversed at this frame, and the node's local matrix.
+    def made(self, node: n.Object) -> n.Object:
+        """Note a node made at this frame (a morph's blend); returns it."""
+        self.transient.add(id(node))
+        return node
+
+    def _key(self, kind: str, node: n.Node) -> tuple | None:
+        """The per-scene cache key for a node, or None for a node made at this frame."""
+        return None if id(node) in self.transient else (kind, id(node))
+
+    # The traversal's questions (bsdl.traverse.Strategy).
 
     def children(self, node: n.Object) -> tuple[n.Object, ...]:
+        """The children traversed at this frame."""
         if isinstance(node, n.Animation):
             return self._animation_children(node)
         if isinstance(node, n.LevelOfDetail):
@@ -246,26 +320,53 @@ class _Poser:
         return node.children
 
     def local(self, node: n.Object) -> np.ndarray:
+        """The node's local matrix at this frame (an animation's replaces its own transform)."""
         key = id(node)
         m = self.matrices.get(key)
         if m is None:
             if isinstance(node, n.Animation) and node.on and node.keyword not in ("cycle", "morph"):
                 m = self._animation_matrix(node)
             else:
-                static_key = ("matrix", key)
-                m = self.cache.get(static_key)
+                static_key = self._key("matrix", node)
+                m = self.cache.get(static_key) if static_key else None
                 if m is None:
-                    m = self.cache[static_key] = np.array(node.transform, dtype=float).reshape(4, 4)
+                    m = np.array(node.transform, dtype=float).reshape(4, 4)
+                    if static_key:
+                        self.cache[static_key] = m
             self.matrices[key] = m
         return m
 
+    def animation(self, node: n.Animation) -> int | None:
+        """The number of the node's animation matrix at this frame (in `slot_matrices`); None for
+        cycle and morph, which keep their own transform."""
+        if node.keyword in ("cycle", "morph"):
+            return None
+        slot = self.slot_of.get(id(node))
+        if slot is None:
+            slot = self.slot_of[id(node)] = len(self.slot_matrices)
+            self.slot_matrices.append(self.local(node))
+        return slot
+
+    def item(self, chain: Chain) -> int:
+        """Keep the item's chain; `worlds` multiplies them all out at the end."""
+        self.items.append(chain)
+        return len(self.items) - 1
+
+    def worlds(self) -> np.ndarray:
+        """The items' world matrices: multiplied out as the plan does (bsdl.traverse.ChainGroups)."""
+        slots = np.array(self.slot_matrices) if self.slot_matrices else np.zeros((0, 4, 4))
+        return ChainGroups(self.items).worlds(slots)
+
+    # Bounds and default centres.
+
     def is_static(self, node: n.Object) -> bool:
         """True if nothing in the subtree animates (its bounds do not depend on the frame)."""
-        key = ("static", id(node))
-        flag = self.cache.get(key)
+        key = self._key("static", node)
+        flag = self.cache.get(key) if key else None
         if flag is None:
             flag = not isinstance(node, n.Animation) and all(self.is_static(c) for c in node.children)
-            self.cache[key] = flag
+            if key:
+                self.cache[key] = flag
         return flag
 
     def box(self, node: n.Object, depth: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -276,17 +377,17 @@ class _Poser:
             return cached
         if depth > MAX_DEPTH:
             raise BSDLLimitError(f"scene nests deeper than {MAX_DEPTH} levels", node.loc)
-        static = self.is_static(node)
-        if static:
-            cached = self.cache.get(("box", key))
+        static_key = self._key("box", node) if self.is_static(node) else None
+        if static_key:
+            cached = self.cache.get(static_key)
             if cached is not None:
                 self.bounds[key] = cached
                 return cached
         inner = self.inner_box(node, depth)
         result = _transform_box(self.local(node), *inner)
         self.bounds[key] = result
-        if static:
-            self.cache[("box", key)] = result
+        if static_key:
+            self.cache[static_key] = result
         return result
 
     def inner_box(self, node: n.Object, depth: int) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +400,7 @@ class _Poser:
         kids = self.children(node)
         if isinstance(node, n.MultiObject) and node.child is not None:
             child_box = self.box(node.child, depth + 1)
-            for offset in _replica_offsets(node.replicas):
+            for offset in replica_offsets(node.replicas):
                 box = _union(box, (child_box[0] + offset, child_box[1] + offset))
             return box
         for child in kids:
@@ -318,8 +419,9 @@ class _Poser:
 
     # Animation.
 
-    def _timing(self, action: n.Action) -> tuple[ModellingFunction, ActionTiming]:
-        key = ("timing", id(action))
+    def _timing(self, action: n.Action) -> tuple[ModellingFunction, ActionTiming, tuple[str, ...]]:
+        """The action's validated function and timing, and the warnings validating them gave."""
+        key = ("timing", id(action), self.compat)  # times is validated differently with compat (Q16)
         cached = self.cache.get(key)
         if cached is None:
             fn, w1 = ModellingFunction.create(action.function.name, action.function.start, action.function.end,
@@ -329,9 +431,7 @@ class _Poser:
             where = f"{action.loc}: "
             cached = (fn, timing, tuple(where + w for w in (*w1, *w2)))
             self.cache[key] = cached
-        for w in cached[2]:
-            self.warn(w)
-        return cached[0], cached[1]
+        return cached
 
     def _curve(self, ref: n.CurveRef | None):  # noqa: ANN202
         if ref is None:
@@ -359,11 +459,113 @@ class _Poser:
         ok = self._KIND.get(node.keyword) in action.kinds
         if ok and node.keyword in ("turn", "shear"):
             ok = action.axis is not None
-        if not ok:
-            self.warn(f"{action.loc}: action is not of type {node.keyword}; skipped")
         return ok
 
+    def _skipped(self, node: n.Animation, action: n.Action) -> str:
+        return f"{action.loc}: action is not of type {node.keyword}; skipped"
+
+    def _actions(self, node: n.Animation):  # noqa: ANN202 - yields (action, fn, timing)
+        """The node's actions of its kind, in written order, with their validated function and
+        timing; warns of the others and of what validation changed."""
+        for action in node.actions:
+            if not self._matching(node, action):
+                self.warn(self._skipped(node, action))
+                continue
+            fn, timing, warnings = self._timing(action)
+            for w in warnings:
+                self.warn(w)
+            yield action, fn, timing
+
+    def slot_actions(self, node: n.Animation) -> tuple[list[tuple], tuple[str, ...]]:
+        """A move, grow, turn or shear node's actions in composition order (by startframe, ties
+        as written): (action, fn, timing, centre), centre None where the node's default centre
+        is used; and the frame-independent warnings in the order the walker gives them."""
+        warnings: list[str] = []
+        ordered = []
+        for action in node.actions:
+            if not self._matching(node, action):
+                warnings.append(self._skipped(node, action))
+                continue
+            fn, timing, ws = self._timing(action)
+            warnings += ws
+            centre = np.array(action.center) if action.center is not None else None
+            if centre is None and node.keyword == "move":
+                centre = np.zeros(3)  # a move has no centre
+            ordered.append((timing.startframe, action, fn, timing, centre))
+            axis_zero = action.axis is not None and math.sqrt(sum(x * x for x in action.axis)) < EPSILON
+            if node.keyword == "turn" and axis_zero:
+                warnings.append(f"{action.loc}: rotation: zero axis, no rotation")
+            elif node.keyword == "shear" and axis_zero:
+                warnings.append(f"{action.loc}: shear: zero axis, using the -z normal as BOOGA does")
+        ordered.sort(key=lambda a: a[0])  # stable: ties keep input order, as compose_actions
+        return [a[1:] for a in ordered], tuple(warnings)
+
+    def fixed_slot_actions(self, node: n.Animation) -> tuple[list[tuple] | None, tuple[str, ...]]:
+        """`slot_actions` with the default centre filled in; None for the actions where that
+        centre moves with an animated child (then only the walker, at its frame, has it)."""
+        ordered, warnings = self.slot_actions(node)
+        if any(c is None for *_, c in ordered):
+            if not all(self.is_static(c) for c in self.children(node)):
+                return None, warnings
+            centre = self.center_of(node)
+            ordered = [(action, fn, timing, centre if c is None else c) for action, fn, timing, c in ordered]
+        return ordered, warnings
+
+    def _table(self, node: n.Animation) -> tuple[ActionTable, tuple[str, ...]]:
+        """The node's actions as a one-slot ActionTable (kept per scene) and their warnings."""
+        key = self._key("table", node)
+        cached = self.cache.get(key) if key else None
+        if cached is None:
+            ordered, warnings = self.slot_actions(node)
+            cached = (ActionTable([node.keyword], [(0, *a) for a in ordered]), warnings)
+            if key:
+                self.cache[key] = cached
+        return cached
+
+    def _batch(self) -> tuple[ActionTable, dict[int, tuple[int, tuple[str, ...]]]]:
+        """The scene's move, grow, turn and shear nodes whose centres do not move, as one
+        ActionTable (kept per scene; one array evaluation per frame instead of one per node), with
+        each node's slot and warnings. The others take `_table` at the frame."""
+        cached = self.cache.get("batch")
+        if cached is None:
+            kinds: list[str] = []
+            actions: list = []
+            slots: dict[int, tuple[int, tuple[str, ...]]] = {}
+            seen: set[int] = set()
+            stack = list(self.objects)
+            while stack:
+                node = stack.pop()
+                if id(node) in seen:
+                    continue
+                seen.add(id(node))
+                stack.extend(node.children)
+                if not (isinstance(node, n.Animation) and node.on and node.keyword in _TABLE_KINDS):
+                    continue
+                ordered, warnings = self.fixed_slot_actions(node)
+                if ordered is None:
+                    continue
+                slots[id(node)] = (len(kinds), warnings)
+                actions += [(len(kinds), *a) for a in ordered]
+                kinds.append(node.keyword)
+            cached = self.cache["batch"] = (ActionTable(kinds, actions), slots)
+        return cached
+
     def _animation_matrix(self, node: n.Animation) -> np.ndarray:
+        if node.keyword in _TABLE_KINDS and not self.compat:
+            # The plan's arithmetic, so that walker and plan give the same bits (and one hash).
+            table, slots = self._batch()
+            slot = slots.get(id(node))  # (a morph's blends are not the scene's nodes: never found)
+            if slot is not None:
+                for w in slot[1]:
+                    self.warn(w)
+                if self.batch_matrices is None:
+                    self.batch_matrices = table.matrices(self.frame)
+                return self.batch_matrices[slot[0]]
+            table, warnings = self._table(node)
+            for w in warnings:
+                self.warn(w)
+            return table.matrices(self.frame, self.center_of(node) if table.needs_centre else None)[0]
+        # Tumble, and --compat booga: BOOGA's elementary steps one by one (bsdl.transforms).
         steps = []
         center_cache: list[np.ndarray] = []
 
@@ -375,10 +577,7 @@ class _Poser:
             return center_cache[0]
 
         compat = self.compat
-        for action in node.actions:
-            if not self._matching(node, action):
-                continue
-            fn, timing = self._timing(action)
+        for action, fn, timing in self._actions(node):
             kind = node.keyword
             if kind == "tumble":
                 for w in tumble_timing_warnings(timing):
@@ -404,15 +603,9 @@ class _Poser:
             steps.append((timing.startframe, t))
         return compose_actions(steps)
 
-    def _sum_ticks(self, node: n.Animation, weight: str | None) -> float:
-        total = []
-        for action in node.actions:
-            if not self._matching(node, action):
-                continue
-            fn, timing = self._timing(action)
-            k = compute_ticks(fn, timing, self.frame)
-            total.append((k, getattr(action, weight) if weight else 1.0))
-        return total
+    def _sum_ticks(self, node: n.Animation, weight: str | None) -> list[tuple[float, float]]:
+        return [(compute_ticks(fn, timing, self.frame), getattr(action, weight) if weight else 1.0)
+                for action, fn, timing in self._actions(node)]
 
     def _animation_children(self, node: n.Animation) -> tuple[n.Object, ...]:
         key = id(node)
@@ -440,25 +633,6 @@ class _Poser:
         return (_interpolate(a, b, K, self),)
 
 
-def replica_shifts(node: n.MultiObject) -> list[tuple[int, np.ndarray]]:
-    """(index, 4x4 shift) of each copy of a multiobject's child, in document order. Copies are
-    shifted in the multiobject's own space, after the child's own transform."""
-    shifts = []
-    for i, offset in enumerate(_replica_offsets(node.replicas)):
-        shift = np.eye(4)
-        shift[:3, 3] = offset
-        shifts.append((i, shift))
-    return shifts
-
-
-def _replica_offsets(replicas: tuple[tuple[int, n.Vec3], ...]) -> list[np.ndarray]:
-    offsets = [np.zeros(3)]
-    for count, d in replicas:
-        step = np.array(d)
-        offsets = [o + i * step for i in range(count) for o in offsets]
-    return offsets
-
-
 # Fields every object has besides its own parameters: not interpolated, not part of shape_params.
 _COMMON_FIELDS = {"keyword", "loc", "materials", "name", "transform"}
 
@@ -475,12 +649,13 @@ def _interpolate(a: n.Object, b: n.Object, K: float, poser: _Poser) -> n.Object:
             if i < len(a.items) and i < len(b.items):
                 ca, cb = a.items[i], b.items[i]
                 if isinstance(ca, n.Group) or isinstance(cb, n.Group):
-                    items.append(replace(ca, items=()) if isinstance(ca, n.Group) else ca)  # one level only
+                    items.append(poser.made(replace(ca, items=())) if isinstance(ca, n.Group) else ca)  # one level only
                 else:
                     items.append(_interpolate(ca, cb, K, poser))
             else:
                 items.append(a.items[i] if i < len(a.items) else b.items[i])
-        return replace(a if K < 0.5 else b, items=tuple(items), transform=_mix_matrix(a.transform, b.transform, K))
+        return poser.made(replace(a if K < 0.5 else b, items=tuple(items),
+                                  transform=_mix_matrix(a.transform, b.transform, K)))
     if type(a) is not type(b):
         poser.warn(f"{a.loc}: morph needs two primitives of the same keyword or two lists")
         return a if K < 0.5 else b
@@ -499,7 +674,7 @@ def _interpolate(a: n.Object, b: n.Object, K: float, poser: _Poser) -> n.Object:
             changes[f.name] = va
     if a.materials and b.materials and type(a.materials[-1]) is type(b.materials[-1]):
         changes["materials"] = (_mix_material(a.materials[-1], b.materials[-1], K),)
-    return replace(template, **changes)
+    return poser.made(replace(template, **changes))
 
 
 def _mix_matrix(a: n.Mat4, b: n.Mat4, K: float) -> n.Mat4:
@@ -529,7 +704,7 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
     numbers (angle snapping, the shear angle, cameras and lights that ignore transforms).
     `cache` may hold frame-independent work between calls on the same scene (validated actions,
     curves, the compiled PosePlan); the result never depends on it. `walk=True` forces the
-    object-by-object walker (the reference the plan is tested against)."""
+    object-by-object walker (the reference the plan is tested against; same pose, same hash)."""
     if compat not in (None, "booga"):
         raise ValueError(f"unknown compat mode {compat!r}")
     booga = compat == "booga"
@@ -544,105 +719,66 @@ def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict
     if not booga and not walk:
         plan = _plan_for(scene, cache)
         if plan is not None:
-            return _pose_with_plan(plan, frame)
-    poser = _Poser(frame, booga, cache)
-    shapes: list[PosedShape] = []
-    lights: list[PosedLight] = []
-    camera: PosedCamera | None = None
-    unsupported: dict[str, int] = {}
-
-    # Explicit stack: (node, parent world matrix, inherited material, path, depth).
-    stack: list[tuple[n.Object, np.ndarray, PosedMaterial | None, str, int]] = [
-        (obj, np.eye(4), None, "", 0) for obj in reversed(scene.objects)
-    ]
-    while stack:
-        node, parent, material, path, depth = stack.pop()
-        if depth > MAX_DEPTH:
-            raise BSDLLimitError(f"scene nests deeper than {MAX_DEPTH} levels", node.loc)
-        world = parent @ poser.local(node)
-        here = f"{path}/{node.keyword}" if path else node.keyword
-        if node.materials:
-            material = PosedMaterial(node.materials, world)
-        if isinstance(node, n.Primitive):
-            if isinstance(node, n.NullObject):
-                continue
-            shapes.append(PosedShape(node.keyword, here, node, world, material))
-            if len(shapes) > MAX_SHAPES:
-                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", node.loc)
-            continue
-        if isinstance(node, n.Camera):
-            if camera is None and node.on:
-                camera = _posed_camera(node, np.eye(4) if booga else world)
-            continue
-        if isinstance(node, n.Light):
-            if node.on:
-                lights.append(_posed_light(node, np.eye(4) if booga else world))
-        if isinstance(node, n.BuildingPart):
-            unsupported["building system"] = unsupported.get("building system", 0) + 1
-            continue
-        if isinstance(node, n.MultiObject):
-            if node.child is not None:
-                for i, shift in reversed(replica_shifts(node)):
-                    stack.append((node.child, world @ shift, material, f"{here}#{i}", depth + 1))
-            continue
-        for child in reversed(poser.children(node)):
-            stack.append((child, world, material, here, depth + 1))
-    for warning in _unsupported_warnings(unsupported):
+            return _posed_scene(frame, plan.split, plan.worlds(frame), plan.warnings, None, plan.static)
+    poser = _Poser(frame, booga, cache, scene.objects)
+    records = traverse(scene.objects, poser)
+    for warning in unsupported_warnings(records):
         poser.warn(warning)
-    return PosedScene(float(frame), camera, tuple(lights), [tuple(shapes)], tuple(poser.warnings), compat)
+    walker_only = booga or _plan_for(scene, cache) is None
+    return _posed_scene(frame, _split(records), poser.worlds(), tuple(poser.warnings), compat, _Digest(cache),
+                        walker_only)
 
 
-def _unsupported_warnings(counts: dict[str, int]) -> list[str]:
-    return [f"{count} {what} node(s) are parsed but not turned into geometry yet; they are not rendered"
-            for what, count in counts.items()]
-
-
-def _plan_for(scene: n.Scene, cache: dict):  # noqa: ANN202 - a PosePlan or None
+def _plan_for(scene: n.Scene, cache: dict) -> PosePlan | None:
+    """The scene's PosePlan, compiled on first use and kept in `cache`; None if unplannable."""
     plan = cache.get("plan")
     if plan is None:
-        from .plan import PosePlan, Unplannable
-
         compile_poser = _Poser(0.0, False, cache)
         try:
             plan = PosePlan(scene, compile_poser)
-            counts: dict[str, int] = {}
-            for r in plan.records:
-                if r[0] == "unsupported":
-                    counts[r[1]] = counts.get(r[1], 0) + 1
-            plan.warnings = tuple(compile_poser.warnings) + tuple(_unsupported_warnings(counts))
-            plan.shape_records = tuple((r[1], r[2], r[3], r[4]) for r in plan.records if r[0] == "shape")
-            if len(plan.shape_records) > MAX_SHAPES:
-                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", scene.objects[0].loc)
         except Unplannable:
             plan = False
+        else:
+            plan.warnings = tuple(compile_poser.warnings) + tuple(unsupported_warnings(plan.records))
+            plan.split = _split(plan.records)
+            if len(plan.split[0]) > MAX_SHAPES:
+                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", scene.objects[0].loc)
+            plan.static = _Digest()  # of the shape records, shared by every frame's hash
         cache["plan"] = plan
     return plan or None
 
 
-def _pose_with_plan(plan, frame: float) -> PosedScene:  # noqa: ANN001 - a PosePlan
-    worlds = plan.worlds(frame)
+def _split(records: list[Record]) -> tuple[tuple, tuple[Record, ...]]:
+    """A traversal's records as (the shape records (node, path, item, material), the camera and
+    light records); a plan splits its records once for all frames."""
+    shapes = tuple(r[1:] for r in records if r[0] == "shape")
+    return shapes, tuple(r for r in records if r[0] in ("camera", "light"))
+
+
+def _posed_scene(frame: float, split: tuple[tuple, tuple[Record, ...]], worlds: np.ndarray,
+                 warnings: tuple[str, ...], compat: str | None, static: _Digest, walker_only: bool = False) -> PosedScene:
+    """The PosedScene of a traversal's (split) records and its items' world matrices."""
+    booga = compat == "booga"
+    shapes, views = split
     camera = None
     lights = []
-    for r in plan.records:
-        if r[0] == "camera":
-            camera = _posed_camera(r[1], worlds[r[2]])
-        elif r[0] == "light":
-            lights.append(_posed_light(r[1], worlds[r[2]]))
-    return PosedScene(float(frame), camera, tuple(lights), [plan.shape_records, worlds], plan.warnings, None,
-                      _static_digest=_static_digest(plan))
+    for kind, node, item in views:
+        world = np.eye(4) if booga else worlds[item]
+        if kind == "camera":
+            camera = _posed_camera(node, world)
+        else:
+            lights.append(_posed_light(node, world))
+    return PosedScene(float(frame), camera, tuple(lights), shapes, worlds, warnings, compat, static,
+                      walker_only=walker_only)
 
 
-def _static_digest(plan) -> str:  # noqa: ANN001 - a PosePlan
-    """What a plan's frames share: every shape's type, path, parameters and material records, with
-    the world matrices referred to by item index (they are hashed per frame)."""
-    digest = getattr(plan, "static_digest", None)
-    if digest is None:
-        records = [[node.keyword, path, item, shape_params(node),
-                    None if material is None else [[_plain(m) for m in material[0]], material[1]]]
-                   for node, path, item, material in plan.shape_records]
-        text = json.dumps(_rounded(records), sort_keys=True, separators=(",", ":"), default=_json_default)
-        digest = plan.static_digest = hashlib.sha256(text.encode()).hexdigest()
-    return digest
+def _records_digest(shapes: tuple) -> str:
+    """What a pose's hash takes from its shape records: every shape's type, path, parameters and
+    material records, with the world matrices referred to by item number (hashed apart)."""
+    records = [[node.keyword, path, item, shape_params(node),
+                None if material is None else [[_plain(m) for m in material[0]], material[1]]]
+               for node, path, item, material in shapes]
+    return hashlib.sha256(_canonical_text(records).encode()).hexdigest()
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -713,6 +849,10 @@ def _mat(m: np.ndarray) -> list[list[float]]:
     return [[float(x) for x in row] for row in m]
 
 
+def _canonical_text(data: Any) -> str:
+    """JSON with sorted keys and floats rounded (`_rounded`): what the hash reads."""
+    return json.dumps(_rounded(data), sort_keys=True, separators=(",", ":"), default=_json_default)
+
 
 def shape_params(node: n.Object) -> dict[str, Any]:
     """A primitive's own parameters as written, in its local coordinates."""
@@ -746,21 +886,27 @@ def material_record(material: PosedMaterial | None) -> dict[str, Any]:
     return record
 
 
+def _camera_json(cam: PosedCamera | None) -> dict[str, Any] | None:
+    if cam is None:
+        return None
+    return {"type": cam.type, "eye": cam.eye.tolist(), "lookat": cam.lookat.tolist(), "up": cam.up.tolist(),
+            "fov_deg": [float(cam.fov_deg[0]), float(cam.fov_deg[1])], "resolution": list(cam.resolution),
+            "background": list(cam.background), "to_world": _mat(cam.to_world)}
+
+
+def _lights_json(lights: tuple[PosedLight, ...]) -> list[dict[str, Any]]:
+    return [{"type": lt.type, "luminance": lt.luminance, "color": list(lt.color),
+             "position": None if lt.position is None else lt.position.tolist(), "to_world": _mat(lt.to_world)}
+            for lt in lights]
+
+
 def to_json(posed: PosedScene) -> dict[str, Any]:
     """The `render-anim pose --json` object for one frame."""
-    cam = posed.camera
-    camera = None
-    if cam is not None:
-        camera = {"type": cam.type, "eye": cam.eye.tolist(), "lookat": cam.lookat.tolist(), "up": cam.up.tolist(),
-                  "fov_deg": [float(cam.fov_deg[0]), float(cam.fov_deg[1])], "resolution": list(cam.resolution),
-                  "background": list(cam.background), "to_world": _mat(cam.to_world)}
-    lights = [{"type": lt.type, "luminance": lt.luminance, "color": list(lt.color),
-               "position": None if lt.position is None else lt.position.tolist(), "to_world": _mat(lt.to_world)}
-              for lt in posed.lights]
     shapes = [{"type": s.type, "path": s.path, "params": shape_params(s.node), "to_world": _mat(s.to_world),
                "bbox": {"min": lo.tolist(), "max": hi.tolist()}, "material": material_record(s.material)}
               for s in posed.shapes for lo, hi in (s.bbox,)]  # one box transform per shape
-    out = {"frame": posed.frame, "camera": camera, "lights": lights, "shapes": shapes}
+    out = {"frame": posed.frame, "camera": _camera_json(posed.camera), "lights": _lights_json(posed.lights),
+           "shapes": shapes}
     if posed._hash:
         out["hash"] = posed._hash[0]
     return out

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -17,6 +18,7 @@ from bsdl.functions import (
     ModellingFunction,
     aft,
     shape,
+    shape_each,
     validate_function,
 )
 
@@ -163,3 +165,41 @@ def test_validation_always_yields_a_usable_function(
     assert bool(warnings) == (
         name not in FUNCTION_NAMES or (fn.start, fn.end, fn.step) != (start, end, step)
     )
+
+
+# One implementation for the walker's floats and the plan's arrays: the same bits either way.
+
+_EDGES = [0.25 - EPSILON, 0.75 - EPSILON, 0.5 - EPSILON, 0.5, 1 - EPSILON, 0.0, 1.0, 0.025, 0.05, 0.125]
+
+
+@given(ts=st.lists(st.one_of(unit, st.sampled_from(_EDGES)), min_size=1, max_size=40), start=unit)
+def test_shapes_give_the_same_bits_for_floats_and_arrays(ts: list[float], start: float) -> None:
+    t = np.array(ts)
+    for i, name in enumerate(FUNCTION_NAMES):
+        each = shape_each(np.full(len(ts), i), t, np.full(len(ts), start))
+        assert [shape(name, x, start) for x in ts] == each.tolist(), name  # == on floats: bit equality (no NaN here)
+    mixed = np.arange(len(ts)) % len(FUNCTION_NAMES)
+    assert shape_each(mixed, t, np.full(len(ts), start)).tolist() == [
+        shape(FUNCTION_NAMES[i], x, start) for i, x in zip(mixed, ts)]
+
+
+def test_sin_of_arrays_is_the_c_librarys() -> None:
+    """np.sin (float64) and math.sin agree here to the bit; were a numpy build to vectorise it
+    differently, walker and plan could differ in the last bit (the pose hash rounds to 30 bits)."""
+    t = np.linspace(0, 1, 20001)
+    assert shape_each(np.full(len(t), FUNCTION_NAMES.index("sin")), t, t).tolist() == [shape("sin", x) for x in t]
+
+
+@given(fn=functions(), S=frames, length=st.floats(1e-3, 1e3), xs=st.lists(frames, min_size=1, max_size=20))
+def test_aft_gives_the_same_bits_for_floats_and_arrays(fn: ModellingFunction, S: float, length: float,
+                                                       xs: list[float]) -> None:
+    E = S + length
+    n = len(xs)
+    arrays = aft(np.full(n, fn.start), np.full(n, fn.end), np.full(n, fn.step), np.full(n, S), np.full(n, E),
+                 np.array(xs))
+    assert arrays.tolist() == [fn.argument(S, E, x) for x in xs]
+
+
+def test_aft_of_an_empty_interval_does_not_divide_by_zero() -> None:
+    assert aft(0.2, 0.7, 0.0, 3.0, 3.0, 3.0) == 0.2  # x <= S + eps
+    assert aft(0.2, 0.7, 0.0, 3.0, 3.0, 5.0) == 0.7  # past E - eps
