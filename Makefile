@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup bytecode test test-all demo bench lint format gallery clean
+.PHONY: setup bytecode test test-fast test-all demo bench lint format gallery clean
 
 setup: $(STAMP)
 
@@ -29,6 +29,11 @@ bytecode: setup
 test: bytecode
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
+# The quick part for a developer's loop: no worker processes, clusters, many-frame renders or large
+# fuzz inputs (those are marked `integration`; `make test` runs them too).
+test-fast: bytecode
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m 'not slow and not integration'
+
 test-all: bytecode
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m ''
 
@@ -37,7 +42,7 @@ demo: bytecode
 	$(BIN)/render-anim scenes/swing.bsdl3
 
 gallery: setup
-	$(BIN)/python -m renderfarm.gallery --out render/gallery.png
+	$(BIN)/python -m renderfarm.checks.gallery --out render/gallery.png
 
 # Measurements for bench/README.md (a few minutes; nothing is asserted).
 bench: bytecode

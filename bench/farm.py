@@ -137,9 +137,9 @@ def plain(scene_path: Path, frames: int, workers: int, size: int, spp: int, thre
 
     from bsdl.parser import parse
     from bsdl.pose import pose
-    from renderfarm import backend
-    from renderfarm.render import frame_seed
-    from renderfarm.translate import RenderSettings, translate
+    from renderfarm.frame.render import frame_seed
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import RenderSettings, translate
 
     scene = parse(scene_path)
     settings = RenderSettings(spp=spp, resolution=(size, size))

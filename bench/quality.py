@@ -40,7 +40,7 @@ REF_SPP = 1024
 
 def references() -> dict[float, np.ndarray]:
     """The converged frames (RGB), rendered once and cached."""
-    from renderfarm.exr import read_exr
+    from renderfarm.io.exr import read_exr
 
     missing = [f for f in REF_FRAMES if not (REF_DIR / _name(f)).exists()]
     if missing:
@@ -53,7 +53,7 @@ def references() -> dict[float, np.ndarray]:
 
 
 def _name(frame: float) -> str:
-    from renderfarm.render import frame_filename
+    from renderfarm.farm.frames import frame_filename
 
     return frame_filename(frame)
 
@@ -77,8 +77,8 @@ def upsample(image: np.ndarray, size: int) -> np.ndarray:
 
 def errors(frames: dict[float, np.ndarray], refs: dict[float, np.ndarray]) -> dict[str, float]:
     """FLIP mean and PSNR (display sRGB, clipped) against the references, and the flicker."""
-    from renderfarm.golden import perceptual_error
-    from renderfarm.tonemap import to_srgb8
+    from renderfarm.checks.golden import perceptual_error
+    from renderfarm.io.tonemap import to_srgb8
 
     flips, psnrs = [], []
     for f, ref in refs.items():
@@ -98,8 +98,8 @@ def errors(frames: dict[float, np.ndarray], refs: dict[float, np.ndarray]) -> di
 
 def _raw_composited(path: Path) -> np.ndarray:
     """The undenoised frame a denoised EXR keeps, with its background composited (RGB)."""
-    from renderfarm.compositing import composite_background
-    from renderfarm.exr import background_of, read_exr
+    from renderfarm.frame.compositing import composite_background
+    from renderfarm.io.exr import background_of, read_exr
 
     raw, header = read_exr(path, "raw")
     composite_background(raw, background_of(header, path))
@@ -122,8 +122,8 @@ def render_cli(scene: Path, frames: str, extra: list[str], workers: int = 2) -> 
 def presets_table(frames: int, larger_frames: int) -> None:
     import shutil
 
-    from renderfarm.exr import read_exr
-    from renderfarm.quality import PRESETS
+    from renderfarm.frame.quality import PRESETS
+    from renderfarm.io.exr import read_exr
 
     refs = references()
     print(f"swing, {frames} frames (0:{frames / 2:g}:0.5), 2 workers, camera resolution {SIZE}x{SIZE}; "
@@ -151,10 +151,10 @@ def explore(threads: int) -> None:
     render + denoise seconds and the errors, to choose the presets from."""
     from bsdl.parser import parse
     from bsdl.pose import pose
-    from renderfarm import backend
-    from renderfarm.denoise import AUX_SPP
-    from renderfarm.render import frame_seed, render_posed
-    from renderfarm.translate import RenderSettings
+    from renderfarm.frame.denoise import AUX_SPP
+    from renderfarm.frame.render import frame_seed, render_posed
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import RenderSettings
 
     refs = references()
     mi = backend.activate(backend.choose("auto"), threads)

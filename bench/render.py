@@ -1,5 +1,7 @@
 """Per-frame render time: our whole pipeline (pose, translate, load, render, EXR) against a plain
-Mitsuba script that loads and renders the same translated dict; llvm against scalar.
+Mitsuba script that loads and renders the same translated dict; llvm against scalar. "job" is
+the same frame rendered as the CLI and the golden checks render it, through farm.job.run_job
+(in this process: fingerprint, manifest record, folder lock on top of the frame).
 
     .venv/bin/python bench/render.py [--variant llvm_ad_rgb|scalar_rgb] [--threads 1] [--frames 8] [--size 256] [--spp 16]
 
@@ -29,9 +31,10 @@ SCENES = [ROOT / "scenes" / "swing.bsdl3", ROOT.parent / "shared" / "corpus" / "
 def run(variant: str, threads: int, frames: int, size: int, spp: int) -> None:
     from bsdl.parser import parse
     from bsdl.pose import pose
-    from renderfarm import backend
-    from renderfarm.render import frame_seed, render_frame
-    from renderfarm.translate import RenderSettings, load, translate
+    from renderfarm.farm.job import InProcess, RenderJob, run_job
+    from renderfarm.frame.render import frame_seed, render_frame
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import RenderSettings, load, translate
 
     choice = backend.choose(variant)
     mi = backend.activate(choice, threads)
@@ -41,16 +44,21 @@ def run(variant: str, threads: int, frames: int, size: int, spp: int) -> None:
             continue
         scene = parse(path)
         values = [i * 0.5 for i in range(frames)]
-        ours, plain = [], []
+        ours, plain, jobs = [], [], []
         with tempfile.TemporaryDirectory() as tmp:
             cache: dict = {}
-            render_frame(scene, values[0], settings, Path(tmp), mi, variant=choice.variant, cache=cache)  # warm-up
+            render_frame(scene, values[0], settings, Path(tmp) / "frame.exr", mi, variant=choice.variant, cache=cache)  # warm-up
             writes = []
             # Interleaved, frame by frame, so that drift in the machine's load hits both sides alike.
             for f in values:
                 t = time.perf_counter()
-                render_frame(scene, f, settings, Path(tmp), mi, variant=choice.variant, cache=cache)
+                render_frame(scene, f, settings, Path(tmp) / "frame.exr", mi, variant=choice.variant, cache=cache)
                 ours.append(time.perf_counter() - t)
+                job = RenderJob(scene, path, (f,), Path(tmp) / "job", settings, choice.variant, force=True,
+                                executor=InProcess(mi), movie=None)
+                t = time.perf_counter()
+                run_job(job)
+                jobs.append(time.perf_counter() - t)
                 desc = translate(pose(scene, f, cache=cache), settings)
                 t = time.perf_counter()
                 img = np.array(mi.render(load(desc, mi), seed=frame_seed(path.stem, f), spp=spp), dtype=np.float32)
@@ -62,9 +70,10 @@ def run(variant: str, threads: int, frames: int, size: int, spp: int) -> None:
                     fh.write(str(Path(tmp) / "plain.exr"))
                 writes.append(time.perf_counter() - t)
         o, p, w = statistics.median(ours), statistics.median(plain), statistics.median(writes)
-        print(f"{choice.variant:<12} {threads} thr {path.name:<16} ours {o:7.3f} s  plain render {p:7.3f} s  "
-              f"+ EXR write {p + w:7.3f} s  overhead vs render+write {100 * (o - p - w) / (p + w):+6.1f} %  "
-              f"vs render alone {100 * (o - p) / p:+6.1f} %")
+        j = statistics.median(jobs)
+        print(f"{choice.variant:<12} {threads} thr {path.name:<16} ours {o:7.3f} s  job {j:7.3f} s  plain render "
+              f"{p:7.3f} s  + EXR write {p + w:7.3f} s  overhead vs render+write {100 * (o - p - w) / (p + w):+6.1f} %  "
+              f"vs render alone {100 * (o - p) / p:+6.1f} %  job vs ours {100 * (j - o) / o:+6.1f} %")
 
 
 def main() -> None:

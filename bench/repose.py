@@ -5,7 +5,7 @@ description and rendered; the two images are compared bit for bit.
 
     .venv/bin/python bench/repose.py [--size 256] [--spp 16] [--frames 10]
 
-The farm loads every frame (renderfarm/render.py): see bench/README.md for why.
+The farm loads every frame (renderfarm/frame/render.py): see bench/README.md for why.
 """
 
 from __future__ import annotations
@@ -53,8 +53,8 @@ def main() -> None:
 
     import bsdl
     from bsdl.pose import pose
-    from renderfarm import backend
-    from renderfarm.translate import RenderSettings, load, translate
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import RenderSettings, load, translate
 
     choice = backend.choose("auto")
     mi = backend.activate(choice, 1)

@@ -1,49 +1,16 @@
-"""render-anim's rendering side: frames, translation to Mitsuba, workers, files, movie, CLI."""
+"""render-anim's rendering side, in layers; each imports only the layers below it:
 
-import functools
-import os
-import sys
+    io/      atomic files, EXR, tone mapping, the movie (knows nothing of scenes)
+    scene/   posed scene -> Mitsuba scene description: translation, geometry, the backend
+    frame/   one frame: path tracing, denoising, compositing, the quality presets
+    farm/    many frames: the render job, frame specs and names, manifest, executors, progress
+    checks/  golden images, statistical checks, the pytest plugin, the corpus gallery
+    cli.py   the command line (options -> RenderJob -> events -> exit status)
 
-__version__ = "0.1.0"
+`errors` (RenderError) and `versions` sit beside them and may be imported from any layer.
+"""
 
+from .errors import RenderError
+from .versions import __version__
 
-def _dist_info_version(package: str) -> str | None:
-    """The version in an installed wheel's `<name>-<version>.dist-info` folder name (PEP 427):
-    what importlib.metadata would read, without its import and METADATA parsing (25-40 ms,
-    paid before the farm's workers start)."""
-    prefix = package.replace("-", "_").lower() + "-"
-    for entry in sys.path:
-        try:
-            names = os.listdir(entry or ".")
-        except OSError:
-            continue
-        for name in names:
-            if name.endswith(".dist-info") and name.lower().startswith(prefix):
-                return name[len(prefix):-len(".dist-info")]
-    return None
-
-
-@functools.cache  # installed versions do not change while a process runs
-def _versions() -> tuple[tuple[str, str], ...]:
-    out = {"render-anim": __version__}
-    for package in ("mitsuba", "drjit", "pyoidn"):
-        found = _dist_info_version(package)
-        if found is None:  # an egg or another layout: ask importlib.metadata
-            from importlib.metadata import PackageNotFoundError, version
-
-            try:
-                found = version(package)
-            except PackageNotFoundError:
-                found = "missing"
-        out[package] = found
-    return tuple(out.items())
-
-
-def versions() -> dict[str, str]:
-    """The versions that determine a frame's pixels: render-anim, Mitsuba, drjit and the denoiser
-    (pyoidn), read from the installed metadata (no import)."""
-    return dict(_versions())
-
-
-class RenderError(Exception):
-    """A problem while rendering or writing output (bad options, missing backend, I/O)."""
+__all__ = ["RenderError", "__version__"]

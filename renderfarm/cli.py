@@ -1,21 +1,25 @@
-"""The `render-anim` command line: parses arguments, calls one function, prints. No logic here."""
+"""The `render-anim` command line: parses options, builds a RenderJob (farm.job), prints its events
+and maps its report to an exit status. No rendering logic here: each command calls one function."""
 
 from __future__ import annotations
 
-import contextlib
+import functools
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import click
 
 import bsdl
 from bsdl.info import summarize
-
-from . import RenderError, __version__, versions
-from .backend import VARIANTS
-from .quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
+from renderfarm.errors import RenderError
+from renderfarm.frame.quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
+from renderfarm.scene.backend import VARIANTS
+from renderfarm.versions import __version__, versions
 
 
 def _fail(err: bsdl.BSDLError) -> None:
@@ -25,17 +29,50 @@ def _fail(err: bsdl.BSDLError) -> None:
     sys.exit(2)
 
 
+def _os_error(err: OSError) -> str:
+    return f"{err.filename}: {err.strerror}" if err.filename and err.strerror else str(err)
+
+
+def _user_errors(command: Callable[..., None]) -> Callable[..., None]:
+    """What a user's input or machine can cause (a bad scene, bad options, an unwritable folder)
+    becomes one message and exit status 2, never a traceback."""
+
+    @functools.wraps(command)
+    def guarded(*args: Any, **kwargs: Any) -> None:
+        try:
+            command(*args, **kwargs)
+        except bsdl.BSDLError as err:
+            _fail(err)
+        except RenderError as err:
+            click.echo(f"error: {err}", err=True)
+            sys.exit(2)
+        except OSError as err:  # the output folder cannot be made or written
+            click.echo(f"error: {_os_error(err)}", err=True)
+            sys.exit(2)
+
+    return guarded
+
+
+def _options(options: list[Callable]) -> Callable:
+    """Apply a list of click options (kept as data, in the order --help shows them)."""
+
+    def apply(fn: Callable) -> Callable:
+        for option in reversed(options):
+            fn = option(fn)
+        return fn
+
+    return apply
+
+
 def _print_warnings(scene: bsdl.Scene) -> None:
     for w in scene.warnings:
         click.echo(w.format(), err=True)
 
 
 def _parse(path: str, strict: bool, preprocessor: str) -> bsdl.Scene:
+    """The parsed scene (a BSDLError is the caller's _user_errors' to report)."""
     try:
         return bsdl.parse(path, strict=strict, preprocessor=preprocessor)
-    except bsdl.BSDLError as err:
-        _fail(err)
-        raise AssertionError("unreachable") from None
     except RecursionError:
         click.echo(f"{path}: error: scene too deeply nested to process", err=True)
         sys.exit(2)
@@ -63,17 +100,18 @@ def main() -> None:
     """
 
 
-def _scene_options(fn):  # noqa: ANN001, ANN202
-    fn = click.option("--strict", is_flag=True, help="Treat warnings as errors.")(fn)
-    fn = click.option("--preprocessor", type=click.Choice(["auto", "cpp", "pcpp"]), default="auto",
-                      show_default=True, help="C preprocessor: GNU cpp (as the original) or pcpp.")(fn)
-    return fn
+_scene_options = _options([
+    click.option("--strict", is_flag=True, help="Treat warnings as errors."),
+    click.option("--preprocessor", type=click.Choice(["auto", "cpp", "pcpp"]), default="auto",
+                 show_default=True, help="C preprocessor: GNU cpp (as the original) or pcpp."),
+])
 
 
 @main.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @_scene_options
+@_user_errors
 def info(scene: str, as_json: bool, strict: bool, preprocessor: str) -> None:
     """Summarise SCENE: camera, lights, object and material counts, animations, warnings."""
     started = time.perf_counter()
@@ -140,12 +178,12 @@ def format_summary(s: dict) -> str:
 @click.option("--compat", type=click.Choice(["booga"]), default=None,
               help="Reproduce the original's numbers exactly, quirks included.")
 @_scene_options
+@_user_errors
 def pose_command(scene: str, frame: float | None, frames_spec: str | None, as_json: bool, compat: str | None,
                  strict: bool, preprocessor: str) -> None:
     """Print what the renderer will see at each frame: camera, lights, shapes with world matrices."""
     from bsdl.pose import pose, to_json
-
-    from .frames import parse_frames
+    from renderfarm.farm.frames import parse_frames
 
     if (frame is None) == (frames_spec is None):
         raise click.UsageError("give exactly one of --frame F or --frames SPEC")
@@ -158,10 +196,7 @@ def pose_command(scene: str, frame: float | None, frames_spec: str | None, as_js
     cache: dict = {}
     reported: set[str] = set()
     for f in frames:
-        try:
-            posed = pose(parsed, f, compat=compat, cache=cache)
-        except bsdl.BSDLError as err:
-            _fail(err)
+        posed = pose(parsed, f, compat=compat, cache=cache)
         for w in posed.warnings:
             if w not in reported:
                 reported.add(w)
@@ -196,226 +231,166 @@ def _fmt(v) -> str:  # noqa: ANN001
     return "[" + ", ".join(f"{float(x):.4g}" for x in v) + "]"
 
 
+RENDER_OPTIONS = [
+    click.option("--frames", "frames_spec", default=None, help="Frames: values and half-open ranges (default: the "
+                 "animation window at step 1; a static scene: frame 0)."),
+    click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
+                 help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it."),
+    click.option("--quality", type=click.Choice(list(PRESETS)), default=DEFAULT_PRESET, show_default=True,
+                 help="Preset for resolution scale, spp, max depth and denoising (explicit options override): "
+                 + "; ".join(f"{p.name} x{p.resolution_scale:g} size, {p.spp} spp, depth {p.max_depth}, "
+                             + (f"denoised ({p.denoise_quality})" if p.denoise else "not denoised")
+                             for p in PRESETS.values()) + "."),
+    click.option("--spp", type=click.IntRange(1), default=None, help="Samples per pixel (per pass with --time-limit)."),
+    click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution."),
+    click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
+                 show_default=True, help="Mitsuba variant."),
+    click.option("--max-depth", type=click.IntRange(1), default=None, help="Path length limit."),
+    click.option("--denoise/--no-denoise", default=None,
+                 help="Open Image Denoise with albedo and normal AOVs; raw and AOVs kept in the EXR."),
+    click.option("--denoise-quality", type=click.Choice(list(DENOISE_QUALITIES)), default=None,
+                 help="OIDN's model (the presets use fast; high costs ~0.25 s more per 512x512 frame)."),
+    click.option("--time-limit", type=click.FloatRange(0.0, min_open=True), default=None, metavar="SECONDS",
+                 help="Per frame: render passes of --spp samples until the time is spent (at least one)."),
+    click.option("--seed", type=int, default=0, show_default=True, help="Base seed (per-frame seeds derive from it)."),
+    click.option("--motion-blur", type=click.IntRange(1), default=1, show_default=True,
+                 help="Time samples per frame across the shutter."),
+    click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
+                 help="Shutter interval in frames (with --motion-blur)."),
+    click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers."),
+    click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: cores / --threads)."),
+    click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker."),
+    click.option("--force", is_flag=True, help="Re-render frames even if they are current."),
+    click.option("--retries", type=click.IntRange(0), default=2, show_default=True,
+                 help="Retries of a frame whose worker died."),
+    click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
+                 help="Frames a worker renders before it is replaced."),
+    click.option("--frame-timeout", type=click.FloatRange(0.0), default=None, metavar="SECONDS",
+                 help="Kill and retry a frame that runs longer (default: 20x the median frame, at least 600 s, "
+                      "once 3 frames are done; 0: never)."),
+    click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
+                 help="RSS growth in MiB since a worker started up after which it is replaced (0: never)."),
+    click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards."),
+    click.option("--quiet", is_flag=True, help="No progress display."),
+    click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output."),
+    click.option("--scheduler", "scheduler", metavar="ADDRESS", default=None,
+                 help="Render on an existing Dask cluster, e.g. tcp://host:8786 (instead of local workers)."),
+    click.option("--cluster", "cluster", metavar="local:N", default=None,
+                 help="Render on a Dask LocalCluster of N single-threaded worker processes on this machine."),
+    click.option("--shared-output", is_flag=True,
+                 help="With --scheduler/--cluster: workers write into --out themselves (a shared filesystem)."),
+]
+
+
 @main.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("--frames", "frames_spec", default=None, help="Frames: values and half-open ranges (default: the "
-              "animation window at step 1; a static scene: frame 0).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-              help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it.")
-@click.option("--quality", type=click.Choice(list(PRESETS)), default=DEFAULT_PRESET, show_default=True,
-              help="Preset for resolution scale, spp, max depth and denoising (explicit options override): "
-              + "; ".join(f"{p.name} x{p.resolution_scale:g} size, {p.spp} spp, depth {p.max_depth}, "
-                          + (f"denoised ({p.denoise_quality})" if p.denoise else "not denoised")
-                          for p in PRESETS.values()) + ".")
-@click.option("--spp", type=click.IntRange(1), default=None, help="Samples per pixel (per pass with --time-limit).")
-@click.option("--resolution", default=None, help="WxH, overriding the scene's camera resolution.")
-@click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
-              show_default=True, help="Mitsuba variant.")
-@click.option("--max-depth", type=click.IntRange(1), default=None, help="Path length limit.")
-@click.option("--denoise/--no-denoise", default=None,
-              help="Open Image Denoise with albedo and normal AOVs; raw and AOVs kept in the EXR.")
-@click.option("--denoise-quality", type=click.Choice(list(DENOISE_QUALITIES)), default=None,
-              help="OIDN's model (the presets use fast; high costs ~0.25 s more per 512x512 frame).")
-@click.option("--time-limit", type=click.FloatRange(0.0, min_open=True), default=None, metavar="SECONDS",
-              help="Per frame: render passes of --spp samples until the time is spent (at least one).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Base seed (per-frame seeds derive from it).")
-@click.option("--motion-blur", type=click.IntRange(1), default=1, show_default=True,
-              help="Time samples per frame across the shutter.")
-@click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
-              help="Shutter interval in frames (with --motion-blur).")
-@click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers.")
-@click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: cores / --threads).")
-@click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker.")
-@click.option("--force", is_flag=True, help="Re-render frames even if they are current.")
-@click.option("--retries", type=click.IntRange(0), default=2, show_default=True,
-              help="Retries of a frame whose worker died.")
-@click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
-              help="Frames a worker renders before it is replaced.")
-@click.option("--frame-timeout", type=click.FloatRange(0.0), default=None, metavar="SECONDS",
-              help="Kill and retry a frame that runs longer (default: 20x the median frame, at least 600 s, "
-                   "once 3 frames are done; 0: never).")
-@click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
-              help="RSS growth in MiB since a worker started up after which it is replaced (0: never).")
-@click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards.")
-@click.option("--quiet", is_flag=True, help="No progress display.")
-@click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output.")
-@click.option("--scheduler", "scheduler", metavar="ADDRESS", default=None,
-              help="Render on an existing Dask cluster, e.g. tcp://host:8786 (instead of local workers).")
-@click.option("--cluster", "cluster", metavar="local:N", default=None,
-              help="Render on a Dask LocalCluster of N single-threaded worker processes on this machine.")
-@click.option("--shared-output", is_flag=True,
-              help="With --scheduler/--cluster: workers write into --out themselves (a shared filesystem).")
+@_options(RENDER_OPTIONS)
 @_scene_options
-def render(scene: str, frames_spec: str | None, out_dir: str | None, quality: str, spp: int | None,
-           resolution: str | None, variant: str, max_depth: int | None, denoise: bool | None,
-           denoise_quality: str | None, time_limit: float | None, seed: int, motion_blur: int, shutter: float, compat: str | None, workers: int | None,
-           threads: int, force: bool, retries: int, recycle_after: int, frame_timeout: float | None, recycle_growth: int, no_movie: bool, quiet: bool, log_json: bool,
-           scheduler: str | None, cluster: str | None, shared_output: bool, strict: bool, preprocessor: str) -> None:
+@_user_errors
+def render(scene: str, **options: Any) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
-    from bsdl.info import animation_window, first_camera
-    from bsdl.pose import pose
+    from renderfarm.farm.job import run_job
+    from renderfarm.farm.progress import Progress
 
-    from . import backend, farm
-    from .folderlock import output_lock
-    from .frames import parse_frames
-    from .manifest import Manifest
-    from .progress import Progress
-    from .quality import resolve_quality
-    from .render import frame_filename
-    from .translate import NO_CAMERA, RenderSettings, fallback_warnings
-    from .worker import FrameTask, WorkerSetup
-
-    parsed = _parse(scene, strict, preprocessor)  # fail fast, before any worker starts
-    if not log_json:
+    o = SimpleNamespace(**options)
+    parsed = _parse(scene, o.strict, o.preprocessor)  # fail fast, before any worker starts
+    if not o.log_json:
         _print_warnings(parsed)
-    held = contextlib.ExitStack()  # the output folder's lock, from before the manifest is read to the end
+    job = _render_job(scene, parsed, o)
+    progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
     try:
-        if frames_spec is None:
-            window = animation_window(parsed)
-            frames = [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
-        else:
-            frames = parse_frames(frames_spec)
-        pose_cache: dict = {}  # the main process's poses (checks, fingerprints) share one pose plan
-        if first_camera(parsed) is None and pose(parsed, frames[0], compat=compat, cache=pose_cache).camera is None:
-            raise RenderError(f"{scene}: {NO_CAMERA}")  # here, not in every worker for every frame
-        preset = resolve_quality(quality, spp=spp, max_depth=max_depth, denoise=denoise,
-                                 denoise_quality=denoise_quality, resolution_given=resolution is not None)
-        settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(resolution),
-                                  compat=compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
-                                  denoise_quality=preset.denoise_quality, time_limit=time_limit)
-        choice = backend.choose(variant)
-        if choice.warning:
-            click.echo(f"warning: {choice.warning}", err=True)
-        out = Path(out_dir) if out_dir else Path("render") / Path(scene).stem
-        held.enter_context(output_lock(out))
-        manifest = Manifest(out, str(Path(scene).resolve()))
-        if manifest.recorded_scene not in (None, manifest.scene):
-            # Two scenes' frames in one folder would make one movie (the default folder is named
-            # after the scene's file name only, so scenes/a/x.bsdl3 and scenes/b/x.bsdl3 meet).
-            if not force:
-                raise RenderError(f"{out} holds frames rendered from {manifest.recorded_scene}, not {manifest.scene}; "
-                                  f"render into another --out, or add --force to start the folder afresh")
-            manifest.forget_all()
-        farm.cleanup_partial_files(out)
-        run_fp = {"variant": choice.variant, "motion_blur": motion_blur,
-                  "shutter": shutter if motion_blur > 1 else None, "versions": versions()}
-        count = workers or farm.default_workers(threads)
-        setup = WorkerSetup(str(Path(scene).resolve()), preprocessor, choice.variant, choice.llvm_path, threads,
-                            scene=parsed)
-        if scheduler or cluster:
-            from .dask_executor import DaskExecutor
-
-            executor = DaskExecutor(setup, address=scheduler, local_workers=_cluster_size(scheduler, cluster),
-                                    shared_output=shared_output, recycle_after=recycle_after,
-                                    recycle_growth=recycle_growth << 20, frame_timeout=frame_timeout,
-                                    retries=retries)
-            if not (quiet or log_json):
-                click.echo(f"dask: {scheduler or cluster}, dashboard {executor.dashboard_link or 'not available'}",
-                           err=True)
-        else:
-            if shared_output:
-                raise RenderError("--shared-output applies only with --scheduler or --cluster")
-            executor = farm.LocalExecutor(setup, min(count, max(1, len(frames))), recycle_after=recycle_after,
-                                          recycle_growth=recycle_growth << 20, frame_timeout=frame_timeout)
-            # Workers boot (Python, Mitsuba, the scene) while the fingerprints are computed here;
-            # frames already recorded as done probably need no worker at all.
-            unrecorded = sum(1 for f in frames if getattr(manifest.frames.get(frame_filename(f)), "status", None)
-                             != "done")
-            executor.prestart(min(count, unrecorded) if not force else count)
-        fingerprints = farm.frame_fingerprints(parsed, frames, settings, choice.variant, seed, run_fp, pose_cache)
-        if not log_json:
-            for warning in fallback_warnings(pose(parsed, frames[0], compat=compat, cache=pose_cache)):
-                click.echo(f"warning: {warning}", err=True)
-        if settings.denoise:
-            # Checked here, while the workers start up (the import loads OIDN, ~0.1 s), and before
-            # any frame is handed out.
-            from .denoise import check_available
-
-            try:
-                check_available()
-            except RenderError:
-                executor.shutdown()
-                raise
-
-        out_abs = str(out.resolve())
-
-        def task(f: float) -> FrameTask:
-            return FrameTask(f, out_abs, settings, motion_blur, shutter, seed)
-
-        progress = Progress(len(frames), quiet=quiet, as_json=log_json)
-        try:
-            report = farm.run(frames, fingerprints, manifest, executor, task, force=force, retries=retries,
-                              on_event=progress.event)
-        except KeyboardInterrupt:
-            executor.shutdown()
-            progress.close()
-            click.echo(f"interrupted: finished frames are kept in {out}; run the same command to resume", err=True)
-            sys.exit(130)
-        executor.shutdown()
+        result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
+    except KeyboardInterrupt:
         progress.close()
-        if not log_json:
-            click.echo(f"{len(report.rendered)} rendered, {len(report.skipped)} skipped (current), "
-                       f"{len(report.failed)} failed, in {report.seconds:.1f} s -> {out}", err=quiet)
-        movie_path = None
-        done = [] if no_movie or report.stopped else manifest.done_frames()
-        if done:
-            movie_path = _assemble(out, done, quiet or log_json)
-        if log_json:
-            click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
-                                   "failed": {str(k): v for k, v in report.failed.items()},
-                                   "seconds": report.seconds, "movie": str(movie_path) if movie_path else None,
-                                   "stopped": report.stopped, "not_rendered": report.not_rendered}))
-        if report.stopped:
-            click.echo(f"error: the run stopped: {report.stopped}", err=True)
-            click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
-                       f"are kept in {out}: make room and run the same command to resume", err=True)
-            sys.exit(1)
-        if report.failed:
-            spec = ",".join(f"{f!r}" for f in sorted(report.failed))
-            click.echo(f"error: {len(report.failed)} frame(s) failed: {spec}", err=True)
-            for f, why in sorted(report.failed.items()):
-                click.echo(f"  frame {f:g}: {why}", err=True)
-            click.echo(f"re-render them with: render-anim {scene} --frames {spec} --out {out}", err=True)
-            sys.exit(1)
-    except RenderError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(2)
-    except bsdl.BSDLError as err:
-        _fail(err)
-    except OSError as err:  # the output folder cannot be made or written (no traceback for that)
-        click.echo(f"error: {_os_error(err)}", err=True)
-        sys.exit(2)
-    finally:
-        held.close()
+        click.echo(f"interrupted: finished frames are kept in {job.out}; run the same command to resume", err=True)
+        sys.exit(130)
+    sys.exit(_render_status(scene, result, o.log_json))
 
 
-def _os_error(err: OSError) -> str:
-    return f"{err.filename}: {err.strerror}" if err.filename and err.strerror else str(err)
+def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: ANN202 - a farm.job.RenderJob
+    """The RenderJob that `render`'s options describe."""
+    from renderfarm.farm.frames import parse_frames
+    from renderfarm.farm.job import DaskCluster, LocalWorkers, RenderJob, default_frames, default_out
+    from renderfarm.farm.policy import RecyclePolicy
+    from renderfarm.frame.quality import resolve_quality
+    from renderfarm.io.movie import MovieSettings
+    from renderfarm.scene.translate import RenderSettings
+
+    frames = default_frames(parsed) if o.frames_spec is None else parse_frames(o.frames_spec)
+    preset = resolve_quality(o.quality, spp=o.spp, max_depth=o.max_depth, denoise=o.denoise,
+                             denoise_quality=o.denoise_quality, resolution_given=o.resolution is not None)
+    settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(o.resolution),
+                              compat=o.compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
+                              denoise_quality=preset.denoise_quality, time_limit=o.time_limit)
+    recycle = RecyclePolicy(o.recycle_after, o.recycle_growth << 20)
+    if o.scheduler or o.cluster:
+        executor = DaskCluster(o.scheduler, _cluster_size(o.scheduler, o.cluster), o.shared_output, o.threads,
+                               recycle, o.frame_timeout)
+    elif o.shared_output:
+        raise RenderError("--shared-output applies only with --scheduler or --cluster")
+    else:
+        executor = LocalWorkers(o.workers, o.threads, recycle, o.frame_timeout)
+    return RenderJob(parsed, Path(scene), tuple(frames), Path(o.out_dir) if o.out_dir else default_out(scene),
+                     settings, o.variant, o.preprocessor, o.seed, o.motion_blur, o.shutter, o.force, o.retries,
+                     executor, None if o.no_movie else MovieSettings())
 
 
-def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
-    if cluster is None:
-        return None
-    if scheduler:
-        raise RenderError("give one of --scheduler ADDRESS and --cluster local:N, not both")
-    kind, _, n = cluster.partition(":")
-    if kind != "local" or not n.isdigit() or int(n) < 1:
-        raise RenderError(f"--cluster {cluster!r}: expected local:N with N >= 1, e.g. local:4")
-    return int(n)
+class _RenderEvents:
+    """Prints a job's events: the run loop's go to the progress display; warnings, the executor,
+    the summary line and the movie are printed here (not under --log-json, except a backend
+    warning, which is always said)."""
+
+    def __init__(self, progress: Any, quiet: bool, log_json: bool) -> None:
+        self.progress, self.quiet, self.log_json = progress, quiet, log_json
+
+    def __call__(self, kind: str, data: dict[str, Any]) -> None:
+        from renderfarm.farm.job import FARM_EVENTS
+
+        if kind in FARM_EVENTS:
+            self.progress.event(kind, data)
+        elif kind == "warning" and (data["source"] == "backend" or not self.log_json):
+            click.echo(f"warning: {data['message']}", err=True)
+        elif kind == "executor" and not (self.quiet or self.log_json):
+            click.echo(f"dask: {data['where']}, dashboard {data['dashboard'] or 'not available'}", err=True)
+        elif kind == "rendered":
+            self.progress.close()
+            report = data["report"]
+            if not self.log_json:
+                click.echo(f"{len(report.rendered)} rendered, {len(report.skipped)} skipped (current), "
+                           f"{len(report.failed)} failed, in {report.seconds:.1f} s -> {data['out']}", err=self.quiet)
+        elif kind == "movie" and not (self.quiet or self.log_json):
+            _print_movie(data["report"])
 
 
-def _assemble(out: Path, done: list[tuple[float, Path]], quiet: bool, settings=None, path=None):  # noqa: ANN001, ANN202
-    """The movie of the finished frames `done` (Manifest.done_frames) of the output folder `out`."""
-    from .movie import MovieSettings, assemble
+def _render_status(scene: str, result: Any, log_json: bool) -> int:
+    """The exit status of a finished render (0, or 1 when frames failed or the run stopped),
+    with the summary under --log-json and what to do about failures."""
+    report, out = result.farm, result.out
+    if log_json:
+        click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
+                               "failed": {str(k): v for k, v in report.failed.items()},
+                               "seconds": report.seconds, "movie": str(result.movie.path) if result.movie else None,
+                               "stopped": report.stopped, "not_rendered": report.not_rendered}))
+    if report.stopped:
+        click.echo(f"error: the run stopped: {report.stopped}", err=True)
+        click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
+                   f"are kept in {out}: make room and run the same command to resume", err=True)
+        return 1
+    if report.failed:
+        spec = ",".join(f"{f!r}" for f in sorted(report.failed))
+        click.echo(f"error: {len(report.failed)} frame(s) failed: {spec}", err=True)
+        for f, why in sorted(report.failed.items()):
+            click.echo(f"  frame {f:g}: {why}", err=True)
+        click.echo(f"re-render them with: render-anim {scene} --frames {spec} --out {out}", err=True)
+        return 1
+    return 0
 
-    settings = settings or MovieSettings()
-    movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
-    report = assemble(done, movie, settings)
-    if not quiet:
-        for note in report.notes:
-            click.echo(f"note: {note}", err=True)
-        click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps)")
-    return report.path
+
+def _print_movie(report: Any) -> None:
+    """The movie's notes (duplicated frames, padding) and where it is."""
+    for note in report.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps)")
 
 
 @main.command()
@@ -427,20 +402,14 @@ def _assemble(out: Path, done: list[tuple[float, Path]], quiet: bool, settings=N
 @click.option("--allow-gaps", is_flag=True, help="Assemble even if frames are missing from the sequence.")
 @click.option("--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Movie file (default: beside OUT_DIR, named after it).")
+@_user_errors
 def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None) -> None:
     """(Re)assemble the movie from the EXR frames recorded in OUT_DIR's manifest."""
-    from .manifest import Manifest
-    from .movie import MovieSettings
+    from renderfarm.farm.job import assemble_movie
+    from renderfarm.io.movie import MovieSettings
 
-    try:
-        done = Manifest(Path(out_dir)).done_frames()
-        if not done:
-            raise RenderError(f"{out_dir}: no finished frames in its manifest")
-        _assemble(Path(out_dir), done, False, MovieSettings(fps=fps, format=fmt, exposure=exposure,
-                                                                allow_gaps=allow_gaps), output)
-    except RenderError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(2)
+    settings = MovieSettings(fps=fps, format=fmt, exposure=exposure, allow_gaps=allow_gaps)
+    _print_movie(assemble_movie(Path(out_dir), settings, output))
 
 
 @main.command()
@@ -449,37 +418,31 @@ def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool,
 @click.option("--denoise-quality", type=click.Choice(list(DENOISE_QUALITIES)), default=None,
               help="OIDN's model (default: the one each frame was denoised with).")
 @click.option("--no-movie", is_flag=True, help="Do not re-assemble the movie afterwards.")
+@_user_errors
 def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, no_movie: bool) -> None:
     """Denoise OUT_DIR's frames again from the raw, albedo and normal layers they keep."""
-    from .denoise import Denoiser, redenoise_exr
-    from .folderlock import output_lock
-    from .frames import parse_frames
-    from .manifest import Manifest
+    from renderfarm.farm.folderlock import output_lock
+    from renderfarm.farm.frames import parse_frames
+    from renderfarm.farm.job import assemble_movie
+    from renderfarm.farm.manifest import Manifest
+    from renderfarm.frame.denoise import Denoiser, redenoise_exr
 
-    try:
-        with output_lock(Path(out_dir)):  # a render into the folder would rewrite the same frames
-            manifest = Manifest(Path(out_dir))
-            wanted = None if frames_spec is None else set(parse_frames(frames_spec))
-            frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
-            if not frames:
-                raise RenderError(f"{out_dir}: no finished frames to denoise"
-                                  + (f" in {frames_spec}" if frames_spec else ""))
-            denoisers: dict[str, Denoiser] = {}
-            try:
-                for _, path in frames:
-                    redenoise_exr(path, denoisers, denoise_quality)
-            finally:
-                for denoiser in denoisers.values():
-                    denoiser.close()
-            click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
-            if not no_movie:
-                _assemble(Path(out_dir), manifest.done_frames(), False)
-    except RenderError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(2)
-    except OSError as err:
-        click.echo(f"error: {_os_error(err)}", err=True)
-        sys.exit(2)
+    with output_lock(Path(out_dir)):  # a render into the folder would rewrite the same frames
+        manifest = Manifest(Path(out_dir))
+        wanted = None if frames_spec is None else set(parse_frames(frames_spec))
+        frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
+        if not frames:
+            raise RenderError(f"{out_dir}: no finished frames to denoise" + (f" in {frames_spec}" if frames_spec else ""))
+        denoisers: dict[str, Denoiser] = {}
+        try:
+            for _, path in frames:
+                redenoise_exr(path, denoisers, denoise_quality)
+        finally:
+            for denoiser in denoisers.values():
+                denoiser.close()
+        click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
+        if not no_movie:
+            _print_movie(assemble_movie(Path(out_dir), done=manifest.done_frames()))
 
 
 def _resolution(text: str | None) -> tuple[int, int] | None:
@@ -494,12 +457,22 @@ def _resolution(text: str | None) -> tuple[int, int] | None:
     return w, h
 
 
+def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
+    if cluster is None:
+        return None
+    if scheduler:
+        raise RenderError("give one of --scheduler ADDRESS and --cluster local:N, not both")
+    kind, _, n = cluster.partition(":")
+    if kind != "local" or not n.isdigit() or int(n) < 1:
+        raise RenderError(f"--cluster {cluster!r}: expected local:N with N >= 1, e.g. local:4")
+    return int(n)
+
+
 @main.command()
 def doctor() -> None:
     """What render-anim found on this machine (variants, libLLVM, GPU, ffmpeg, cpp) and how to fix it."""
     from bsdl.preprocess import find_cpp
-
-    from . import backend
+    from renderfarm.scene import backend
 
     click.echo("libLLVM candidates (drjit's LLVM backend needs >= 17):")
     for cand in backend.llvm_candidates() or []:
@@ -533,53 +506,54 @@ def doctor() -> None:
     click.echo(f"C preprocessor: {cpp or 'GNU cpp not found; using pcpp (slower); fix: apt-get install cpp'}")
 
 
+CHECK_OPTIONS = [
+    click.option("--golden", "golden_dir", required=True, type=click.Path(file_okay=False),
+                 help="Golden folder (golden.json, per-frame pose JSON and EXR)."),
+    click.option("--frames", "frames_spec", default=None, help="Frames to check (default: all the golden's frames; "
+                 "with --update and no golden: 0)."),
+    click.option("--update", is_flag=True, help="Rewrite the golden from this scene (explicitly; never automatic)."),
+    click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
+                 help="Folder for the HTML failure report (default render/check/<golden folder name>)."),
+    click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
+                 show_default=True, help="Mitsuba variant; pixels are compared only against a golden of the same one."),
+    click.option("--spp", type=click.IntRange(1), default=None, help="With --update: samples per pixel (default 1024)."),
+    click.option("--resolution", default=None, help="With --update: WxH (default 64x64)."),
+    click.option("--seed", type=int, default=None, help="With --update: base seed (default 0)."),
+    click.option("--denoise", is_flag=True, default=None,
+                 help="With --update: render checks through the denoiser (the raw layer is compared)."),
+    click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing."),
+    click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped."),
+    click.option("--statistical", is_flag=True,
+                 help="Layer 3: a Welch t-test against a high-sample reference, valid across backends "
+                      "(slow; with --update, makes the reference)."),
+]
+
+
 @main.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("--golden", "golden_dir", required=True, type=click.Path(file_okay=False),
-              help="Golden folder (golden.json, per-frame pose JSON and EXR).")
-@click.option("--frames", "frames_spec", default=None, help="Frames to check (default: all the golden's frames; "
-              "with --update and no golden: 0).")
-@click.option("--update", is_flag=True, help="Rewrite the golden from this scene (explicitly; never automatic).")
-@click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
-              help="Folder for the HTML failure report (default render/check/<golden folder name>).")
-@click.option("--variant", type=click.Choice(list(VARIANTS)), default="auto",
-              show_default=True, help="Mitsuba variant; pixels are compared only against a golden of the same one.")
-@click.option("--spp", type=click.IntRange(1), default=None, help="With --update: samples per pixel (default 1024).")
-@click.option("--resolution", default=None, help="With --update: WxH (default 64x64).")
-@click.option("--seed", type=int, default=None, help="With --update: base seed (default 0).")
-@click.option("--denoise", is_flag=True, default=None,
-              help="With --update: render checks through the denoiser (the raw layer is compared).")
-@click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing.")
-@click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped.")
-@click.option("--statistical", is_flag=True,
-              help="Layer 3: a Welch t-test against a high-sample reference, valid across backends "
-                   "(slow; with --update, makes the reference).")
+@_options(CHECK_OPTIONS)
+@_user_errors
 def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, report_dir: str | None, variant: str,
           spp: int | None, resolution: str | None, seed: int | None, denoise: bool | None, snapshots_only: bool,
           require_pixels: bool, statistical: bool) -> None:
     """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
     from dataclasses import replace
 
-    from .frames import parse_frames
-    from .golden import GoldenSettings, run_check
+    from renderfarm.checks.golden import GoldenSettings, run_check
+    from renderfarm.farm.frames import parse_frames
 
     if statistical:
         _check_statistical(scene, golden_dir, frames_spec, update, variant)
         return
-
-    try:
-        frames = parse_frames(frames_spec) if frames_spec else None
-        settings = None
-        if spp is not None or resolution is not None or seed is not None or denoise:
-            if not update:
-                raise RenderError("--spp, --resolution, --seed and --denoise only apply with --update "
-                                  "(a check renders with the golden's settings)")
-            settings = GoldenSettings()
-            settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
-                               base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise))
-    except RenderError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(2)
+    frames = parse_frames(frames_spec) if frames_spec else None
+    settings = None
+    if spp is not None or resolution is not None or seed is not None or denoise:
+        if not update:
+            raise RenderError("--spp, --resolution, --seed and --denoise only apply with --update "
+                              "(a check renders with the golden's settings)")
+        settings = GoldenSettings()
+        settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
+                           base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise))
     report = report_dir or str(Path("render") / "check" / Path(golden_dir).name)
     result = run_check(scene, golden_dir, frames=frames, update=update, variant=variant, report_dir=report,
                        settings=settings, pixels=not snapshots_only)
@@ -592,24 +566,21 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
 
 
 def _check_statistical(scene: str, golden_dir: str, frames_spec: str | None, update: bool, variant: str) -> None:
-    from . import backend, statistical
-    from .frames import parse_frames
+    """Layer 3 of `check`: a Welch t-test against a high-sample reference (or, with `update`, make it)."""
+    from renderfarm.checks import statistical
+    from renderfarm.farm.frames import parse_frames
+    from renderfarm.scene import backend
 
     parsed = _parse(scene, False, "auto")
-    try:
-        frames = parse_frames(frames_spec) if frames_spec else None
-        choice = backend.choose(variant)
-        mi = backend.activate(choice)
-        if update:
-            Path(golden_dir).mkdir(parents=True, exist_ok=True)
-            statistical.make_reference(parsed, frames or [0.0], golden_dir, statistical.StatSettings(), mi,
-                                       choice.variant)
-            click.echo(f"statistical reference written to {golden_dir} ({choice.variant})")
-            return
-        results = statistical.check_against_reference(parsed, golden_dir, frames, mi, choice.variant)
-    except RenderError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(2)
+    frames = parse_frames(frames_spec) if frames_spec else None
+    choice = backend.choose(variant)
+    mi = backend.activate(choice)
+    if update:
+        Path(golden_dir).mkdir(parents=True, exist_ok=True)
+        statistical.make_reference(parsed, frames or [0.0], golden_dir, statistical.StatSettings(), mi, choice.variant)
+        click.echo(f"statistical reference written to {golden_dir} ({choice.variant})")
+        return
+    results = statistical.check_against_reference(parsed, golden_dir, frames, mi, choice.variant)
     ok = all(r.passed for _, r in results)
     click.echo(f"{'PASS' if ok else 'FAIL'}: {scene} against the statistical reference in {golden_dir} "
                f"(this run: {choice.variant})")

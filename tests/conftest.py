@@ -14,7 +14,7 @@ sys.path[:] = [p for p in sys.path if not p or Path(p).resolve() != _HERE]
 import pytest  # noqa: E402
 
 import bsdl  # noqa: E402
-from renderfarm.backend import prefer_compatible_llvm  # noqa: E402
+from renderfarm.scene.backend import prefer_compatible_llvm  # noqa: E402
 
 # Tests import mitsuba in-process (materials, renders): drjit must not find Debian's libLLVM 15.
 prefer_compatible_llvm()

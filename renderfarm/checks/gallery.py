@@ -1,7 +1,7 @@
 """A contact sheet of scenes rendered small (`make gallery`): the quickest way to see that the
 corpus looks like what the original drew.
 
-    python -m renderfarm.gallery [SCENE_OR_FOLDER ...] [--size 160] [--spp 16] [--out gallery.png]
+    python -m renderfarm.checks.gallery [SCENE_OR_FOLDER ...] [--size 160] [--spp 16] [--out gallery.png]
 """
 
 from __future__ import annotations
@@ -17,12 +17,11 @@ import numpy as np
 from bsdl.errors import BSDLError
 from bsdl.parser import parse
 from bsdl.pose import pose
-
-from . import backend
-from .exr import read_exr
-from .render import render_frame
-from .tonemap import to_srgb8, write_png
-from .translate import RenderSettings
+from renderfarm.frame.render import render_frame
+from renderfarm.io.exr import read_exr
+from renderfarm.io.tonemap import to_srgb8, write_png
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings
 
 DEFAULT_CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
 
@@ -54,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
                 if pose(scene, args.frame).camera is None:
                     continue
                 result = render_frame(scene, args.frame, RenderSettings(spp=args.spp, resolution=(args.size, args.size)),
-                                      Path(tmp), mi, variant=choice.variant)
+                                      Path(tmp) / "frame.exr", mi, variant=choice.variant)
             except BSDLError:
                 continue  # fragments for #include
             image, _ = read_exr(result.path)

@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from . import RenderError, versions
+from renderfarm.errors import RenderError
+from renderfarm.versions import versions
 
 FORMAT = 1
 PRECISION = 9  # significant digits of every float in a snapshot
@@ -311,21 +312,28 @@ class CheckResult:
         return "\n".join(lines)
 
 
-def _render(scene, frame: float, gs: GoldenSettings, out_dir: Path, mi, variant: str,  # noqa: ANN001
-            cache: dict) -> np.ndarray:
-    from .exr import read_exr
-    from .render import render_frame
-    from .translate import RenderSettings
+def _render(scene, frames: list[float], gs: GoldenSettings, out_dir: Path, mi, variant: str  # noqa: ANN001
+            ) -> dict[float, np.ndarray]:
+    """The golden's frames rendered as any render is (farm.job.run_job, in this process with the
+    active backend `mi`), each as the layer the golden compares: the raw one when denoised."""
+    from renderfarm.farm.frames import frame_filename
+    from renderfarm.farm.job import InProcess, RenderJob, run_job
+    from renderfarm.io.exr import read_exr
+    from renderfarm.scene.translate import RenderSettings
 
     settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat,
                               denoise=gs.denoise)
-    result = render_frame(scene, frame, settings, out_dir, mi, variant=variant, cache=cache, base_seed=gs.base_seed)
-    image, _ = read_exr(result.path, "raw" if gs.denoise else None)
-    return image
+    job = RenderJob(scene, Path(scene.path), tuple(frames), out_dir, settings, variant=variant,
+                    base_seed=gs.base_seed, force=True, retries=0, executor=InProcess(mi), movie=None)
+    report = run_job(job).farm
+    if report.failed or report.stopped:
+        frame, why = next(iter(report.failed.items()), (frames[0], report.stopped))
+        raise RenderError(f"frame {frame:g} did not render: {why}")
+    return {f: read_exr(out_dir / frame_filename(f), "raw" if gs.denoise else None)[0] for f in frames}
 
 
 def _activate(variant: str):  # noqa: ANN202 - (mi, variant)
-    from . import backend
+    from renderfarm.scene import backend
 
     choice = backend.choose(variant)
     return backend.activate(choice), choice.variant
@@ -340,13 +348,12 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
     `frames` defaults to the golden's frames (with `update` and no golden yet: frame 0).
     `settings` only applies to `update` (a check always renders with the golden's settings).
     `pixels=False` runs layer 1 only. `mi` may be an already activated mitsuba module (its variant
-    is then taken from renderfarm.backend's active choice). Errors are returned as status
+    is then taken from renderfarm.scene.backend's active choice). Errors are returned as status
     "error", never raised."""
     import tempfile
 
     import bsdl
-
-    from .render import frame_stem
+    from renderfarm.farm.frames import frame_stem
 
     golden_dir = Path(golden_dir)
     result = CheckResult(str(scene_path), str(golden_dir), "error")
@@ -385,14 +392,14 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
                     result.messages.append(f"note: golden made with {meta.get('versions')}, this run has "
                                            f"{versions()}; comparing pixels anyway (same variant)")
                 tol = tolerance or Tolerance(**meta.get("tolerance", {}))
-                from .exr import read_exr
+                from renderfarm.io.exr import read_exr
 
                 with tempfile.TemporaryDirectory(prefix="render-anim-check-") as tmp:
-                    for fc in result.frames:
-                        ref, _ = read_exr(golden_dir / f"{frame_stem(fc.frame)}.exr")
-                        img = _render(scene, fc.frame, gs, Path(tmp), mi, used, cache)
-                        fc.golden_rgba, fc.result_rgba = ref, img
-                        fc.image = compare_images(ref, img, tol)
+                    images = _render(scene, [fc.frame for fc in result.frames], gs, Path(tmp), mi, used)
+                for fc in result.frames:
+                    ref, _ = read_exr(golden_dir / f"{frame_stem(fc.frame)}.exr")
+                    fc.golden_rgba, fc.result_rgba = ref, images[fc.frame]
+                    fc.image = compare_images(ref, fc.result_rgba, tol)
                 result.messages.append(f"tolerance: {_fmt_tol(tol)}")
         else:
             for fc in result.frames:
@@ -408,11 +415,12 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
 
 
 def _active_variant() -> str:
-    from . import backend
+    from renderfarm.scene import backend
 
-    if not backend._ACTIVE:
+    active = backend.active_choice()
+    if active is None:
         raise RenderError("a mitsuba module was passed but no backend was activated")
-    return backend._ACTIVE[0].variant
+    return active.variant
 
 
 def _fmt_tol(t: Tolerance) -> str:
@@ -422,8 +430,8 @@ def _fmt_tol(t: Tolerance) -> str:
 
 def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings, pixels, mi,  # noqa: ANN001
             result: CheckResult) -> CheckResult:
-    from .exr import write_exr
-    from .render import frame_stem
+    from renderfarm.farm.frames import frame_stem
+    from renderfarm.io.exr import write_exr
 
     if frames is None:
         frames = [float(f) for f in meta["frames"]] if meta else [0.0]
@@ -442,18 +450,20 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
     import tempfile
 
     stale = {p.name for p in golden_dir.glob("frame_*")}
-    with tempfile.TemporaryDirectory(prefix="render-anim-golden-") as tmp:
-        for f in frames:
-            stem = frame_stem(f)
-            (golden_dir / f"{stem}.json").write_text(snapshot_text(snapshot(scene, f, compat=settings.compat,
-                                                                            cache=cache)))
-            stale.discard(f"{stem}.json")
-            if pixels:
-                img = _render(scene, f, settings, Path(tmp), mi, used, cache)
-                write_exr(golden_dir / f"{stem}.exr", img, {"frame": float(f), "variant": used,
+    images: dict[float, np.ndarray] = {}
+    if pixels:
+        with tempfile.TemporaryDirectory(prefix="render-anim-golden-") as tmp:
+            images = _render(scene, frames, settings, Path(tmp), mi, used)
+    for f in frames:
+        stem = frame_stem(f)
+        (golden_dir / f"{stem}.json").write_text(snapshot_text(snapshot(scene, f, compat=settings.compat,
+                                                                        cache=cache)))
+        stale.discard(f"{stem}.json")
+        if pixels:
+            write_exr(golden_dir / f"{stem}.exr", images[f], {"frame": float(f), "variant": used,
                                                             "layer": "raw" if settings.denoise else "RGBA"}, half=True)
-                stale.discard(f"{stem}.exr")
-            result.frames.append(FrameCheck(f))
+            stale.discard(f"{stem}.exr")
+        result.frames.append(FrameCheck(f))
     for name in stale:
         (golden_dir / name).unlink()
     info = {"format": FORMAT, "scene": Path(scene_path).name, "frames": frames, "pixels": bool(pixels),
@@ -489,9 +499,9 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
     """An HTML page in `out_dir` (index.html) with, per frame, reference, result and |difference|
     x `amplify` images, a mask of failing (red) and hard-failing (white) pixels, the numbers and the
     snapshot differences. The result EXRs are kept beside it (to inspect or adopt)."""
-    from .exr import write_exr
-    from .render import frame_stem
-    from .tonemap import to_srgb8, write_png
+    from renderfarm.farm.frames import frame_stem
+    from renderfarm.io.exr import write_exr
+    from renderfarm.io.tonemap import to_srgb8, write_png
 
     tol = tol or Tolerance()
     out_dir = Path(out_dir)

@@ -30,11 +30,12 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 @pytest.fixture
 def render_anim_check(request: pytest.FixtureRequest, tmp_path: Path):  # noqa: ANN201
     """render_anim_check(scene, golden=DIR, frames="0,6", **run_check_options) -> CheckResult."""
-    from renderfarm.backend import prefer_compatible_llvm
+    from renderfarm.scene.backend import prefer_compatible_llvm
 
     prefer_compatible_llvm()  # before anything imports drjit
-    from renderfarm.frames import parse_frames
-    from renderfarm.golden import run_check
+    from renderfarm.farm.frames import parse_frames
+
+    from .golden import run_check
 
     config = request.config
     root = Path(config.rootpath)

@@ -144,15 +144,15 @@ class StatSettings:
 def _renders(scene, frame: float, s: StatSettings, mi, variant: str, seed_base: int, tmp) -> list[np.ndarray]:  # noqa: ANN001
     from pathlib import Path
 
-    from .exr import read_exr
-    from .render import render_frame
-    from .translate import RenderSettings
+    from renderfarm.frame.render import render_frame
+    from renderfarm.io.exr import read_exr
+    from renderfarm.scene.translate import RenderSettings
 
     settings = RenderSettings(spp=s.spp, max_depth=s.max_depth, resolution=tuple(s.resolution))
     images = []
     cache: dict = {}  # one pose and one translation of the frame for all the renders
     for k in range(s.renders):
-        result = render_frame(scene, frame, settings, Path(tmp) / str(k), mi, variant=variant, cache=cache,
+        result = render_frame(scene, frame, settings, Path(tmp) / f"{k}.exr", mi, variant=variant, cache=cache,
                               base_seed=seed_base + k)
         images.append(read_exr(result.path)[0])
     return images
@@ -164,8 +164,8 @@ def make_reference(scene, frames: list[float], golden_dir, s: StatSettings, mi, 
     import tempfile
     from pathlib import Path
 
-    from .exr import write_exr
-    from .render import frame_stem
+    from renderfarm.farm.frames import frame_stem
+    from renderfarm.io.exr import write_exr
 
     golden_dir = Path(golden_dir)
     with tempfile.TemporaryDirectory(prefix="render-anim-stat-") as tmp:
@@ -177,7 +177,7 @@ def make_reference(scene, frames: list[float], golden_dir, s: StatSettings, mi, 
             write_exr(golden_dir / f"{stem}.var.exr", np.concatenate([est.var_of_mean, ones], axis=2), {"frame": f})
     meta = {"variant": variant, "frames": frames, "settings": {"renders": s.renders, "spp": s.spp,
             "resolution": list(s.resolution), "max_depth": s.max_depth, "alpha": s.alpha}}
-    from .atomic import atomic_path
+    from renderfarm.io.atomic import atomic_path
 
     with atomic_path(golden_dir / STAT_JSON) as tmp_path:
         tmp_path.write_text(json.dumps(meta, indent=1))
@@ -189,9 +189,9 @@ def check_against_reference(scene, golden_dir, frames: list[float] | None, mi, v
     import tempfile
     from pathlib import Path
 
-    from . import RenderError
-    from .exr import read_exr
-    from .render import frame_stem
+    from renderfarm.errors import RenderError
+    from renderfarm.farm.frames import frame_stem
+    from renderfarm.io.exr import read_exr
 
     golden_dir = Path(golden_dir)
     try:

@@ -1,6 +1,6 @@
-"""The render farm on a Dask distributed cluster: the same small interface as `farm.LocalExecutor`
-(`submit` -> Future, `in_progress`, `shutdown`), so `farm.run` (manifest, resume, retries,
-progress) is unchanged.
+"""The render farm on a Dask distributed cluster: the executor.Executor interface, as
+`local.LocalExecutor` (`submit` -> Future, `in_progress`, `shutdown`), so the run loop (manifest,
+resume, retries, progress) is unchanged.
 
 Each frame is one Dask task. The parsed scene travels to every worker once in a worker plugin
 (also to workers that join or restart later) and is unpickled once per worker process, keyed by
@@ -38,10 +38,14 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import RenderError, versions
-from .atomic import atomic_path
-from .farm import FrameFailed, FrameTimeout
-from .worker import FrameTask, WorkerSetup, describe_error, render_task_frame, rss_bytes, stops_the_run
+from renderfarm.errors import RenderError
+from renderfarm.io.atomic import atomic_path
+from renderfarm.versions import versions
+
+from .executor import FrameFailed
+from .messages import FrameTask, WorkerSetup
+from .policy import FrameTimeout, RecyclePolicy
+from .worker import describe_error, render_task_frame, rss_bytes, stops_the_run
 
 # Per worker process: the unpickled scenes (by hash) with their pose caches, and the active backend.
 _SCENES: dict[str, tuple[Any, dict]] = {}
@@ -53,7 +57,7 @@ _RECYCLING: dict[str, Any] = {"frames": 0, "rss_start": 0, "requested": False}
 
 def environment_report(variant: str) -> dict[str, Any]:
     """Run on every worker (client.run): versions and whether `variant` works there."""
-    from . import backend
+    from renderfarm.scene import backend
 
     report: dict[str, Any] = {**versions(), "pid": os.getpid()}
     try:
@@ -68,7 +72,7 @@ def environment_report(variant: str) -> dict[str, Any]:
 def _mitsuba(setup: WorkerSetup):  # noqa: ANN202 - the mitsuba module
     with _LOCK:
         if "mi" not in _BACKEND:
-            from . import backend
+            from renderfarm.scene import backend
 
             choice = backend.choose(setup.variant)  # this worker's own libLLVM, not the client's path
             if choice.variant != setup.variant:
@@ -106,14 +110,13 @@ class SceneOnWorker(WorkerPlugin):
             _SCENES.pop(self.key, None)
 
 
-def _recycle_if_due(recycle_after: int, recycle_growth: int) -> None:
-    """Called before a frame: when this process is due for recycling (0 turns a limit off), ask
-    its nanny for a fresh one and hand the frame back to the scheduler (raises Reschedule)."""
+def _recycle_if_due(recycle: RecyclePolicy) -> None:
+    """Called before a frame: when this process is due for recycling, ask its nanny for a fresh
+    one and hand the frame back to the scheduler (raises Reschedule)."""
     from distributed import Reschedule, get_worker
 
     with _LOCK:
-        grown = recycle_growth and _RECYCLING["rss_start"] and rss_bytes() - _RECYCLING["rss_start"] > recycle_growth
-        if not ((recycle_after and _RECYCLING["frames"] >= recycle_after) or grown):
+        if not recycle.due(_RECYCLING["frames"], rss_bytes(), _RECYCLING["rss_start"]):
             return
         worker = get_worker()
         if worker.nanny is None:  # nobody could start the replacement: keep this process
@@ -134,11 +137,11 @@ def _recycle_if_due(recycle_after: int, recycle_growth: int) -> None:
 
 
 def render_task(key: str, setup: WorkerSetup, task: FrameTask, shared_output: bool,
-                recycle: tuple[int, int] = (0, 0)) -> tuple[dict, bytes | None]:
+                recycle: RecyclePolicy | None = None) -> tuple[dict, bytes | None]:
     """One frame on a Dask worker: (the record, the EXR bytes or None with shared output).
-    `recycle`: (frames, bytes of growth) after which this worker process is replaced; 0 never."""
-    if recycle[0] or recycle[1]:
-        _recycle_if_due(*recycle)
+    `recycle`: when this worker process is replaced (None: never)."""
+    if recycle is not None and (recycle.after_frames or recycle.growth_bytes):
+        _recycle_if_due(recycle)
     mi = _mitsuba(setup)
     with _LOCK:  # growth counts from here, the worker set up, as for local workers
         _RECYCLING["rss_start"] = _RECYCLING["rss_start"] or rss_bytes()
@@ -196,7 +199,7 @@ class DaskExecutor:
         scene = scene if scene is not None else setup.scene
         self.setup = dataclasses.replace(setup, scene=None)
         self.shared_output = shared_output
-        self.recycle = (recycle_after, recycle_growth)
+        self.recycle = RecyclePolicy(recycle_after, recycle_growth)
         # A task seen running past the frame timeout has its worker restarted; after `retries`
         # such restarts the frame fails with the reason.
         self.frame_timeout, self.retries = FrameTimeout(frame_timeout), retries
@@ -281,7 +284,7 @@ class DaskExecutor:
 
     def in_progress(self) -> list[float]:
         """Frames that workers are rendering now (asked of the scheduler at most twice a second;
-        farm.run asks while it waits, which also drives the frame timeout)."""
+        runner.run asks while it waits, which also drives the frame timeout)."""
         now = time.monotonic()
         if now - self._processing[0] < 0.5 or self.closed:
             return self._processing[1]
@@ -323,7 +326,7 @@ class DaskExecutor:
                 pass
 
     def shutdown(self) -> None:
-        """Cancel the outstanding frames (after farm.run none are left) and close the client and
+        """Cancel the outstanding frames (after runner.run none are left) and close the client and
         the local cluster."""
         with self.lock:
             self.closed = True
@@ -351,7 +354,7 @@ class DaskExecutor:
             if status == "cancelled":
                 if self.closed:
                     fut.cancel()
-                else:  # cancelled by the cluster, not by us: a failure farm.run can report
+                else:  # cancelled by the cluster, not by us: a failure runner.run can report
                     fut.set_exception(FrameFailed(f"frame {task.frame:g}: the Dask cluster cancelled its task"))
                 return
             if status == "error":

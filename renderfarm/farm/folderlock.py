@@ -16,7 +16,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from . import RenderError
+from renderfarm.errors import RenderError
 
 LOCK_NAME = ".render-anim.lock"
 

@@ -1,4 +1,6 @@
-"""Frame specs: comma-separated values and half-open ranges `start:stop[:step]` (Python slice
+"""Frame specs and frame file names.
+
+Specs: comma-separated values and half-open ranges `start:stop[:step]` (Python slice
 semantics: `0:24:0.5` is 48 frames, 0 to 23.5). Frames are real numbers."""
 
 from __future__ import annotations
@@ -6,10 +8,10 @@ from __future__ import annotations
 import math
 from decimal import Decimal, InvalidOperation
 
-from . import RenderError
+from renderfarm.errors import RenderError
 
 MAX_FRAMES = 1_000_000
-# Frame files are named with a frame's decimals exactly (render.frame_stem); beyond this many a
+# Frame files are named with a frame's decimals exactly (frame_stem); beyond this many a
 # value is more likely a typo than a frame, and its name would grow without bound.
 MAX_DECIMALS = 9
 
@@ -62,3 +64,24 @@ def parse_frames(spec: str) -> list[float]:
                 seen.add(f)
                 frames.append(f)
     return frames
+
+
+def frame_stem(frame: float) -> str:
+    """A stable, collision-free name for a real frame value: the sign, the integer part
+    zero-padded to 6 digits, the fraction to at least 6 (12.5 -> frame_+000012.500000), longer
+    only where the value needs it (0.3000001 -> frame_+000000.3000001: it would have been
+    0.3's name). The digits are the float's shortest exact decimal (repr), so a name never
+    depends on rounding. Non-negative frames below 1,000,000 sort in frame order by name (a
+    longer fraction sorts after its 6-digit prefix, since "." < "0"); negative ones sort after
+    them and by magnitude, as sign-magnitude numbers do (the manifest and the movie order by
+    value, never by name)."""
+    sign = "-" if frame < 0 else "+"
+    digits = format(Decimal(repr(abs(frame))), "f")  # repr: the shortest decimal that is this float
+    whole, _, frac = digits.partition(".")
+    frac = frac.rstrip("0").ljust(6, "0")
+    return f"frame_{sign}{int(whole):06d}.{frac}"
+
+
+def frame_filename(frame: float) -> str:
+    """The frame's EXR file name: frame_stem + ".exr"."""
+    return f"{frame_stem(frame)}.exr"

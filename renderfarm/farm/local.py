@@ -1,75 +1,34 @@
 """The render farm on one machine: frames to worker processes, results into the output folder.
 
-`LocalExecutor` is the one small interface the rest uses (concurrent.futures-style: `submit`
-returns a Future, `shutdown` stops): it keeps N worker processes, each rendering one frame at a
+`LocalExecutor` implements executor.Executor (concurrent.futures-style: `submit` returns a
+Future, `shutdown` stops): it keeps N worker processes, each rendering one frame at a
 time, so a worker that dies (segfault, kill, out of memory) costs exactly the frame it held;
 that frame's Future fails with WorkerDied and the worker is replaced. Workers are recycled after
 a number of frames or when their memory has grown by more than a limit since start-up (Mitsuba
 is known to leak across many renders in one process). A frame that runs past the frame timeout
-(a hang) has its worker killed, which counts as a death. `dask_executor.DaskExecutor` stands in
-for it without touching `run`.
+(a hang) has its worker killed, which counts as a death (policy.py has both rules).
+`dask_executor.DaskExecutor` stands in for it without touching the run loop.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import queue
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
-from pathlib import Path
 from typing import Any
 
-from . import RenderError
-from .manifest import FrameRecord, Manifest, fingerprint
-from .render import frame_filename, frame_settings
-from .translate import RenderSettings
-from .worker import FrameTask, WorkerSetup, serve
+from renderfarm.errors import RenderError
 
-
-class WorkerDied(RenderError):
-    """The worker process rendering a frame exited without answering."""
-
-
-class FrameFailed(RenderError):
-    """Rendering a frame raised an error in the worker; `stops_run` when later frames would meet
-    it too (worker.stops_the_run: the output disk is full or read-only)."""
-
-    def __init__(self, message: str, stops_run: bool = False) -> None:
-        super().__init__(message)
-        self.stops_run = stops_run
-
-
-AUTO_TIMEOUT_FLOOR = 600.0  # seconds: the automatic frame timeout never goes below this
-
-
-class FrameTimeout:
-    """How long a frame may run before its worker is killed (locally) or restarted (on Dask):
-    the explicit `timeout` (0: no limit), or automatically (None) 20 times the median of the
-    last frames' seconds, at least AUTO_TIMEOUT_FLOOR, once 3 have finished. A hung frame (a
-    deadlock in the renderer) cannot stall a night's run, and a slow one is safe."""
-
-    def __init__(self, timeout: float | None = None) -> None:
-        self.timeout = timeout
-        self._recent: deque[float] = deque(maxlen=101)  # finished frames' seconds
-
-    def finished(self, seconds: float) -> None:
-        """A frame took `seconds` (feeds the automatic limit)."""
-        self._recent.append(seconds)
-
-    def limit(self) -> float | None:
-        if self.timeout is not None:
-            return self.timeout or None
-        if len(self._recent) < 3:
-            return None
-        ordered = sorted(self._recent)
-        return max(AUTO_TIMEOUT_FLOOR, 20.0 * ordered[len(ordered) // 2])
+from .executor import FrameFailed, WorkerDied
+from .messages import FrameDone, FrameError, FrameTask, Stop, WorkerReady, WorkerSetup, WorkerSetupFailed
+from .policy import FrameTimeout, RecyclePolicy
+from .worker import serve
 
 
 @dataclass(slots=True)
@@ -97,8 +56,7 @@ class LocalExecutor:
         self.frame_timeout = FrameTimeout(frame_timeout)  # past it a frame's worker is killed
         self.size = max(1, workers)
         self.depth = 1 + max(0, prefetch)  # frames a worker holds: the one it renders + prefetched
-        self.recycle_after = recycle_after
-        self.recycle_growth = recycle_growth
+        self.recycle = RecyclePolicy(recycle_after, recycle_growth)
         self.ctx = mp.get_context("spawn")
         self.fork_ctx = mp.get_context("fork") if sys.platform.startswith("linux") else None
         self.queue: deque[tuple[FrameTask, Future]] = deque()
@@ -106,6 +64,9 @@ class LocalExecutor:
         self.lock = threading.Lock()
         self.closed = False
         self.setup_error: str | None = None
+        # A frame failed in a way every later one would (a full disk): no further frame is handed
+        # out; the run loop stops and cancels the queued ones.
+        self.halted = False
         # Started on first use, so that prestart() can still fork (a fork needs a lone thread).
         self.thread = threading.Thread(target=self._loop, name="render-farm", daemon=True)
         # Wakes the dispatcher from its wait on the workers when frames are submitted or the
@@ -137,7 +98,7 @@ class LocalExecutor:
             return [w.tasks[0][0].frame for w in self.workers if w.tasks]
 
     def shutdown(self) -> None:
-        """Stop every worker. After farm.run nothing is left; after an interrupt or a stopped run,
+        """Stop every worker. After runner.run nothing is left; after an interrupt or a stopped run,
         frames still queued are cancelled and workers still rendering are killed at once (their
         frames are abandoned: waiting would keep a Ctrl-C waiting a whole frame)."""
         with self.lock:
@@ -199,7 +160,7 @@ class LocalExecutor:
     def _stop(self, w: _Worker, kill: bool = False) -> None:
         try:
             if not kill and w.process.is_alive():
-                w.conn.send(None)
+                w.conn.send(Stop())
                 w.process.join(timeout=10)
         except (OSError, BrokenPipeError, EOFError):
             pass
@@ -219,7 +180,7 @@ class LocalExecutor:
                         fut.set_exception(RenderError(f"a render worker failed to start: {self.setup_error}"))
                 active = [w for w in self.workers if not w.retiring]
                 wanted = min(self.size, len(self.queue) + sum(1 for w in active if w.tasks))
-                while len(active) < wanted and not self.setup_error and not self.closed:  # prestarted count
+                while len(active) < wanted and not (self.setup_error or self.closed or self.halted):  # prestarted count
                     self.workers.append(self._spawn())
                     active.append(self.workers[-1])
                 # Breadth first: every idle worker gets a frame before any gets a second one, and
@@ -229,7 +190,7 @@ class LocalExecutor:
                     if depth > 1 and len(self.queue) < len(active):
                         break
                     for w in active:
-                        if w.ready and len(w.tasks) < depth and self.queue and not self._full(w):
+                        if w.ready and len(w.tasks) < depth and self.queue and not self._full(w) and not self.halted:
                             task, fut = self.queue.popleft()
                             # A prefetched frame handed back by a dead worker is already running.
                             if not fut.running() and not fut.set_running_or_notify_cancel():
@@ -262,37 +223,34 @@ class LocalExecutor:
                     self._died(w)
             self._kill_overdue()
 
-    def _handle(self, w: _Worker, message: tuple) -> None:
-        kind = message[0]
-        if kind == "ready":
-            w.ready, w.rss, w.rss_ready = True, message[1], message[1]
+    def _handle(self, w: _Worker, message: WorkerReady | WorkerSetupFailed | FrameDone | FrameError) -> None:
+        if isinstance(message, WorkerReady):
+            w.ready, w.rss, w.rss_ready = True, message.rss, message.rss
             return
-        if kind == "setup-error":
+        if isinstance(message, WorkerSetupFailed):
             with self.lock:
-                self.setup_error = message[1]
+                self.setup_error = message.error
             self._retire(w)
             return
         _, fut = w.tasks.popleft()
         w.busy_since = time.monotonic() if w.tasks else None  # it starts its next held frame at once
-        w.rss = message[2]
+        w.rss = message.rss
         w.done += 1
-        if kind == "done":
-            self.frame_timeout.finished(message[1]["seconds"])
-            fut.set_result(message[1])
+        if isinstance(message, FrameDone):
+            self.frame_timeout.finished(message.record["seconds"])
+            fut.set_result(message.record)
         else:
-            fut.set_exception(FrameFailed(message[1], stops_run=message[3]))
-        if w.done >= self.recycle_after or self._grown(w):
+            self.halted = self.halted or message.stops_run
+            fut.set_exception(FrameFailed(message.error, stops_run=message.stops_run))
+        if self.recycle.due(w.done, w.rss, w.rss_ready):
             w.retiring = True
         if w.retiring and not w.tasks:
             self._retire(w)  # a fresh worker replaces it on demand
 
     def _full(self, w: _Worker) -> bool:
-        """Whether `w` may take no further frame: what it rendered and holds reaches
-        `recycle_after`, or its memory grew past the limit since start-up."""
-        return w.done + len(w.tasks) >= self.recycle_after or self._grown(w)
-
-    def _grown(self, w: _Worker) -> bool:
-        return bool(self.recycle_growth and w.rss - w.rss_ready > self.recycle_growth)
+        """Whether `w` may take no further frame: what it rendered and holds makes it due for
+        recycling."""
+        return self.recycle.due(w.done + len(w.tasks), w.rss, w.rss_ready)
 
     def _retire(self, w: _Worker) -> None:
         with self.lock:
@@ -324,124 +282,6 @@ class LocalExecutor:
         self._stop(w, kill=True)
 
 
-SCAN_SLICE = 0.05  # seconds of checking frames against the manifest between recording finished ones
-
-
-@dataclass(slots=True)
-class FarmReport:
-    rendered: list[float] = field(default_factory=list)
-    skipped: list[float] = field(default_factory=list)
-    failed: dict[float, str] = field(default_factory=dict)
-    retried: int = 0
-    seconds: float = 0.0
-    render_seconds: float = 0.0
-    stopped: str | None = None  # why the run stopped before its end (the output disk is full)
-    not_rendered: list[float] = field(default_factory=list)  # frames a stopped run left out
-
-
-def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manifest, executor: LocalExecutor,
-        make_task: Callable[[float], FrameTask], *, force: bool = False, retries: int = 2,
-        on_event: Callable[[str, dict], None] | None = None) -> FarmReport:
-    """Render the frames that are missing or stale (or all with `force`) through `executor`,
-    recording each finished frame in the manifest as soon as it is written. A frame whose worker
-    dies is retried on a fresh worker up to `retries` times, then reported as failed. An error
-    that every later frame would meet too (the output disk is full or read-only: in a frame, or
-    when recording one) stops the run (report.stopped, report.not_rendered).
-
-    The frames are checked against the manifest in slices of SCAN_SLICE seconds between which
-    finished frames are recorded: the first stale frames render while later ones are still
-    fingerprinted. The "plan" event (how many are current) comes when all are checked."""
-    report = FarmReport()
-    started = time.perf_counter()
-    emit = on_event or (lambda kind, data: None)
-    unchecked = iter(frames)
-    scanning, todo = True, 0
-    attempts: dict[float, int] = {}
-    pending: dict[Future, float] = {}
-    # Finished futures arrive here from their done callbacks: waiting costs nothing per pending
-    # frame (concurrent.futures.wait re-arms a waiter on every pending future, 9 ms at 10,000).
-    finished: queue.SimpleQueue[Future] = queue.SimpleQueue()
-
-    def submit(f: float) -> None:
-        fut = executor.submit(make_task(f))
-        pending[fut] = f
-        fut.add_done_callback(finished.put)
-
-    def stop(reason: str) -> None:
-        """End the run early: nothing more is handed out, queued frames are cancelled (those being
-        rendered end with the executor's shutdown)."""
-        nonlocal scanning
-        if report.stopped is None:
-            report.stopped, scanning = reason, False
-            for other in pending:
-                other.cancel()
-
-    def record(rec: FrameRecord) -> None:
-        try:
-            manifest.record(rec)
-        except OSError as err:  # a full or read-only disk: every later frame would fail here too
-            stop(f"cannot record frames in {manifest.folder}: {err}")
-
-    def scan_slice() -> bool:
-        """Check frames for SCAN_SLICE seconds, submitting the stale ones; False when all are."""
-        nonlocal todo
-        until = time.perf_counter() + SCAN_SLICE
-        for f in unchecked:
-            if not force and manifest.is_current(frame_filename(f), fingerprints[f]):
-                report.skipped.append(f)
-            else:
-                todo += 1
-                submit(f)
-            if time.perf_counter() > until:
-                return True
-        emit("plan", {"total": len(frames), "todo": todo, "skipped": len(report.skipped)})
-        return False
-
-    try:
-        while scanning or pending:
-            if scanning:
-                scanning = scan_slice()
-            try:  # wakes as soon as a frame finishes; otherwise ticks the progress display
-                done_now = [finished.get(timeout=0.05) if not scanning else finished.get_nowait()]
-            except queue.Empty:
-                if not scanning:
-                    emit("tick", {"in_progress": executor.in_progress()})
-                continue
-            while not finished.empty():
-                done_now.append(finished.get_nowait())
-            for fut in done_now:
-                f = pending.pop(fut)
-                exc = fut.exception()
-                if exc is None:
-                    r = fut.result()
-                    record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done",
-                                       spp=r.get("spp"), time_limit=r.get("time_limit")))
-                    report.rendered.append(f)
-                    report.render_seconds += r["seconds"]
-                    emit("frame", {"frame": f, **r})
-                elif isinstance(exc, WorkerDied) and attempts.get(f, 0) < retries:
-                    attempts[f] = attempts.get(f, 0) + 1
-                    report.retried += 1
-                    emit("retry", {"frame": f, "error": str(exc), "attempt": attempts[f]})
-                    submit(f)
-                else:
-                    report.failed[f] = str(exc)
-                    record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
-                    emit("failed", {"frame": f, "error": str(exc)})
-                    if getattr(exc, "stops_run", False):
-                        stop(str(exc))
-            if report.stopped is not None:
-                report.not_rendered = sorted({*pending.values(), *unchecked})  # or checked
-                break
-    finally:
-        try:
-            manifest.close()  # the journal folded into manifest.json, also after Ctrl-C
-        except OSError as err:  # the journal keeps every record; the next run replays it
-            report.stopped = report.stopped or f"cannot write {manifest.path}: {err}"
-        report.seconds = time.perf_counter() - started
-    return report
-
-
 def default_workers(threads: int = 1) -> int:
     """As many workers as the cores this process may use hold `threads` render threads each: one
     single-threaded worker per core by default, since 2 processes x 1 thread beat 1 x 2 by 12 %
@@ -451,53 +291,3 @@ def default_workers(threads: int = 1) -> int:
     except AttributeError:  # pragma: no cover - not Linux
         cores = os.cpu_count() or 1
     return max(1, cores // max(1, threads))
-
-
-def cleanup_partial_files(folder: Path) -> int:
-    """Remove temporary frame files a killed run left behind (finished frames are never temporary)."""
-    count = 0
-    for tmp in Path(folder).glob(".frame_*.exr.tmp"):
-        try:
-            tmp.unlink()
-            count += 1
-        except OSError:
-            pass
-    return count
-
-
-class FrameFingerprints(Mapping):
-    """Each frame's fingerprint, computed when first asked for (then kept): its posed-scene hash
-    (cheap with the pose plan), the settings it renders with (render.frame_settings: its seed,
-    the variant's BSDFs) and what else the run fixes (`run`: variant, motion blur, versions).
-    Lazy, so that farm.run hands out the first frames before the last ones are posed (a long
-    animation's 43,200 frames take 15 s to fingerprint)."""
-
-    def __init__(self, scene, frames: list[float], settings: RenderSettings, variant: str,  # noqa: ANN001
-                 base_seed: int, run: dict[str, Any], pose_cache: dict | None = None) -> None:
-        self.scene, self.frames, self.settings = scene, frames, settings
-        self.variant, self.base_seed, self.run = variant, base_seed, run
-        self._known: dict[float, str] = {}
-        self._pose_cache = {} if pose_cache is None else pose_cache  # shareable with the caller's poses
-
-    def __getitem__(self, frame: float) -> str:
-        fp = self._known.get(frame)
-        if fp is None:
-            from bsdl.pose import pose
-
-            posed = pose(self.scene, frame, compat=self.settings.compat, cache=self._pose_cache)
-            fp = self._known[frame] = fingerprint(posed.hash, {
-                **frame_settings(self.scene, frame, self.settings, self.variant, self.base_seed).fingerprint(),
-                **self.run})
-        return fp
-
-    def __iter__(self) -> Iterator[float]:
-        return iter(self.frames)
-
-    def __len__(self) -> int:
-        return len(self.frames)
-
-
-def frame_fingerprints(scene, frames: list[float], settings: RenderSettings, variant: str, base_seed: int,  # noqa: ANN001
-                       run: dict[str, Any], pose_cache: dict | None = None) -> FrameFingerprints:
-    """The frames' fingerprints (FrameFingerprints: computed as they are asked for)."""
-    return FrameFingerprints(scene, frames, settings, variant, base_seed, run, pose_cache)

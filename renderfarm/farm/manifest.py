@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .atomic import atomic_path
+from renderfarm.io.atomic import atomic_path
 
 MANIFEST_NAME = "manifest.json"
 JOURNAL_NAME = "manifest.journal"
@@ -68,7 +68,7 @@ class Manifest:
             self._replay()
 
     def _load(self) -> None:
-        from . import RenderError
+        from renderfarm.errors import RenderError
 
         try:
             data = json.loads(self.path.read_text())

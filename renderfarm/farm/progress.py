@@ -22,6 +22,7 @@ class Progress:
         self.rendered = 0  # frames finished in this run and their total seconds (for the ETA)
         self.render_seconds = 0.0
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.closed = False
 
     def event(self, kind: str, data: dict[str, Any]) -> None:
         """Farm events: plan, frame, retry, failed, tick."""
@@ -71,6 +72,10 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        """The final bar (on a terminal); once, however often it is called."""
+        if self.closed:
+            return
+        self.closed = True
         if self.tty and not self.quiet and not self.as_json:
             self.in_progress = []  # the last tick's frames are done by now
             self._draw()

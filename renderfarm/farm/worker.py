@@ -12,31 +12,11 @@ import errno
 import os
 import time
 import traceback
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-
-@dataclass(frozen=True, slots=True)
-class WorkerSetup:
-    scene_path: str
-    preprocessor: str
-    variant: str
-    llvm_path: str | None
-    threads: int
-    # The scene the main process parsed and checked (nodes pickle small): workers render exactly
-    # that, even if the file is edited during a long run; None makes the worker parse scene_path.
-    scene: Any = None
-
-
-@dataclass(frozen=True, slots=True)
-class FrameTask:
-    frame: float
-    out_dir: str
-    settings: Any  # translate.RenderSettings
-    motion_blur: int
-    shutter: float
-    base_seed: int
+from .frames import frame_filename
+from .messages import FrameDone, FrameError, FrameTask, Stop, WorkerReady, WorkerSetup, WorkerSetupFailed
 
 
 def rss_bytes() -> int:
@@ -49,12 +29,12 @@ def rss_bytes() -> int:
 
 
 def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, variant: str, cache: dict) -> Any:
-    """Render one FrameTask (local and Dask workers alike), returning render.FrameResult. Test
+    """Render one FrameTask (local and Dask workers alike), returning frame.render.FrameResult. Test
     hooks: RENDER_ANIM_TEST_CRASH_FRAME kills the process when it meets that frame (a stand-in
     for a frame that crashes Mitsuba every time); RENDER_ANIM_TEST_HANG_FRAME hangs at that frame
     (a deadlock); RENDER_ANIM_TEST_DISK_FULL_FROM fails every frame from that one on as a full
     disk would."""
-    from .render import render_frame
+    from renderfarm.frame.render import render_frame
 
     crash_frame = os.environ.get("RENDER_ANIM_TEST_CRASH_FRAME")
     if crash_frame is not None and float(crash_frame) == task.frame:
@@ -65,7 +45,7 @@ def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, varia
     disk_full_from = os.environ.get("RENDER_ANIM_TEST_DISK_FULL_FROM")
     if disk_full_from is not None and task.frame >= float(disk_full_from):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out_dir / "frame.exr"))
-    return render_frame(scene, task.frame, task.settings, out_dir, mi, variant=variant, cache=cache,
+    return render_frame(scene, task.frame, task.settings, out_dir / frame_filename(task.frame), mi, variant=variant, cache=cache,
                         motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
 
 
@@ -83,8 +63,7 @@ def describe_error(exc: BaseException) -> str:
     """An error as the user reads it: our own errors (bad input, I/O) by their message; anything
     else, an internal fault, also says where it was raised, for the bug report (no traceback)."""
     from bsdl.errors import BSDLError
-
-    from . import RenderError
+    from renderfarm.errors import RenderError
 
     text = f"{type(exc).__name__}: {exc}"
     if isinstance(exc, (RenderError, BSDLError)) or exc.__traceback__ is None:
@@ -112,9 +91,8 @@ def _exit_with_parent() -> None:
 
 
 def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing Connection
-    """The worker's main loop: one message in (a FrameTask or None to stop), one message out:
-    ("ready", rss) or ("setup-error", text) once, then ("done", record, rss) or ("error", text,
-    rss, stops the run) per frame."""
+    """The worker's main loop (messages.py): WorkerReady or WorkerSetupFailed once, then one
+    FrameTask in, one FrameDone or FrameError out, until Stop."""
     _exit_with_parent()
     # A process group of its own: a terminal's Ctrl-C (SIGINT to the foreground group) reaches
     # only the main process, which stops the run and the workers. Delivered here as well, it
@@ -124,24 +102,23 @@ def serve(conn, setup: WorkerSetup) -> None:  # noqa: ANN001 - a multiprocessing
         os.setpgid(0, 0)
     try:
         from bsdl.parser import parse
-
-        from . import backend
+        from renderfarm.scene import backend
 
         choice = backend.Choice(setup.variant, "chosen by the farm", setup.llvm_path)
         mi = backend.activate(choice, setup.threads)
         scene = setup.scene if setup.scene is not None else parse(setup.scene_path, preprocessor=setup.preprocessor)
         cache: dict = {}
-        conn.send(("ready", rss_bytes()))
+        conn.send(WorkerReady(rss_bytes()))
     except BaseException as exc:  # noqa: BLE001 - report any set-up failure to the parent
-        conn.send(("setup-error", describe_error(exc)))
+        conn.send(WorkerSetupFailed(describe_error(exc)))
         return
     while True:
         task = conn.recv()
-        if task is None:
+        if isinstance(task, Stop):
             return
         try:
             result = render_task_frame(scene, task, Path(task.out_dir), mi, setup.variant, cache)
             rss = rss_bytes()
-            conn.send(("done", result.record(os.getpid(), rss), rss))
+            conn.send(FrameDone(result.record(os.getpid(), rss), rss))
         except Exception as exc:  # noqa: BLE001 - a frame's error is reported, the worker goes on
-            conn.send(("error", describe_error(exc), rss_bytes(), stops_the_run(exc)))
+            conn.send(FrameError(describe_error(exc), rss_bytes(), stops_the_run(exc)))

@@ -12,7 +12,7 @@ gives (H, W, 6) albedo | normal for 33-46 % of the path render, bit-identical to
 AOVs. The renderer uses the second pass. In scalar_rgb the aov integrator costs ~10x a path
 render, so the aux pass's samples are capped (`aux_spp`).
 
-The background is composited after the render (renderfarm.compositing) and after denoising:
+The background is composited after the render (renderfarm.frame.compositing) and after denoising:
 exact, noise-free, lighting nothing. The denoiser sees uncovered pixels as black with zero
 albedo and normal (OIDN's "no surface"); edge pixels carry their coverage in all three.
 """
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from . import RenderError
+from renderfarm.errors import RenderError
 
 AOVS = "albedo:albedo,nn:sh_normal"
 AUX_CHANNELS = 6  # albedo R, G, B, normal X, Y, Z
@@ -218,9 +218,10 @@ def redenoise_exr(path: str | Path, denoisers: dict[str, Denoiser], quality: str
     upgrade, say) and rewrite it atomically; everything else in the file stays as it was.
     `quality` defaults to the model the frame was denoised with; `denoisers` caches one
     Denoiser per model across calls."""
-    from . import versions
+    from renderfarm.io.exr import background_of, metadata_of, read_exr_layers, write_exr
+    from renderfarm.versions import versions
+
     from .compositing import composite_background
-    from .exr import background_of, metadata_of, read_exr_layers, write_exr
 
     try:
         (raw, albedo, normal), header = read_exr_layers(path, ["raw", "albedo", "normal"])

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, replace
-from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
@@ -13,12 +12,12 @@ import numpy as np
 
 import bsdl
 from bsdl.pose import PosedScene, pose
+from renderfarm.io.exr import write_exr
+from renderfarm.scene.translate import RenderSettings, TranslationMemo, load, resample_rows, translate
+from renderfarm.versions import versions
 
-from . import versions
 from .compositing import composite_background
 from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp, denoise_frame
-from .exr import write_exr
-from .translate import RenderSettings, TranslationMemo, load, resample_rows, translate
 
 
 def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
@@ -26,27 +25,6 @@ def frame_seed(scene_name: str, frame: float, base_seed: int = 0) -> int:
     images as the full run, and the noise does not stick to the screen between frames."""
     digest = hashlib.sha256(f"{scene_name}\0{frame!r}\0{base_seed}".encode()).digest()
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
-
-
-def frame_stem(frame: float) -> str:
-    """A stable, collision-free name for a real frame value: the sign, the integer part
-    zero-padded to 6 digits, the fraction to at least 6 (12.5 -> frame_+000012.500000), longer
-    only where the value needs it (0.3000001 -> frame_+000000.3000001: it would have been
-    0.3's name). The digits are the float's shortest exact decimal (repr), so a name never
-    depends on rounding. Non-negative frames below 1,000,000 sort in frame order by name (a
-    longer fraction sorts after its 6-digit prefix, since "." < "0"); negative ones sort after
-    them and by magnitude, as sign-magnitude numbers do (the manifest and the movie order by
-    value, never by name)."""
-    sign = "-" if frame < 0 else "+"
-    digits = format(Decimal(repr(abs(frame))), "f")  # repr: the shortest decimal that is this float
-    whole, _, frac = digits.partition(".")
-    frac = frac.rstrip("0").ljust(6, "0")
-    return f"frame_{sign}{int(whole):06d}.{frac}"
-
-
-def frame_filename(frame: float) -> str:
-    """The frame's EXR file name: frame_stem + ".exr"."""
-    return f"{frame_stem(frame)}.exr"
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,10 +162,11 @@ def frame_settings(scene: bsdl.Scene, frame: float, settings: RenderSettings, va
                    python_plugins=variant != "scalar_rgb")
 
 
-def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_dir: Path, mi, *,  # noqa: ANN001
+def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, path: Path, mi, *,  # noqa: ANN001
                  variant: str, cache: dict | None = None, motion_blur: int = 1, shutter: float = 0.5,
                  base_seed: int = 0) -> FrameResult:
-    """Render one frame of a parsed scene into `out_dir` (atomically)."""
+    """Render one frame of a parsed scene into the EXR file `path` (atomically; the farm names
+    it, farm.frames.frame_filename)."""
     started = time.perf_counter()
     cache = cache if cache is not None else {}
     posed = pose(scene, frame, compat=settings.compat, cache=cache)  # translate() checks the camera
@@ -196,7 +175,6 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, out_
     memo = cache.setdefault("translation-memo", TranslationMemo())
     rendered = render_posed(posed, settings, mi, motion_blur, shutter,
                             lambda t: pose(scene, t, compat=settings.compat, cache=cache), memo=memo)
-    path = out_dir / frame_filename(frame)
     installed = versions()
     metadata: dict[str, Any] = {
         "frame": float(frame), "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,

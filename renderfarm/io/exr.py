@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from . import RenderError
+from renderfarm.errors import RenderError
+
 from .atomic import atomic_path
 
 

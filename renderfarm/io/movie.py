@@ -24,7 +24,8 @@ from typing import IO
 
 import numpy as np
 
-from . import RenderError
+from renderfarm.errors import RenderError
+
 from .exr import read_exr
 from .tonemap import to_srgb8
 

@@ -18,8 +18,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import RenderError, versions
-from .atomic import atomic_path
+from renderfarm.errors import RenderError
+from renderfarm.io.atomic import atomic_path
+from renderfarm.versions import versions
 
 VARIANTS = ("auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
 MIN_LLVM = 17
@@ -195,7 +196,7 @@ def activate(choice: Choice, threads: int | None = None):  # noqa: ANN201 - retu
     if choice.llvm_path:
         if "drjit" in sys.modules and os.environ.get("DRJIT_LIBLLVM_PATH") != choice.llvm_path:
             raise RenderError("drjit was imported before the backend was chosen; it may have loaded an "
-                              "incompatible libLLVM (call renderfarm.backend.prefer_compatible_llvm() first)")
+                              "incompatible libLLVM (call renderfarm.scene.backend.prefer_compatible_llvm() first)")
         os.environ["DRJIT_LIBLLVM_PATH"] = choice.llvm_path
     import drjit as dr
     import mitsuba as mi
@@ -208,3 +209,8 @@ def activate(choice: Choice, threads: int | None = None):  # noqa: ANN201 - retu
         # mi.Bitmap for EXRs, so 1 is safe here.
         dr.set_thread_count(max(1, threads))
     return mi
+
+
+def active_choice() -> Choice | None:
+    """The backend this process activated, if any (one variant per process)."""
+    return _ACTIVE[0] if _ACTIVE else None

@@ -18,8 +18,8 @@ import materials
 from bsdl import nodes as n
 from bsdl.errors import Loc
 from bsdl.pose import PosedCamera, PosedScene
+from renderfarm.errors import RenderError
 
-from . import RenderError
 from .geometry import MeshData, merge, tessellate
 
 
@@ -37,7 +37,7 @@ class RenderSettings:
     # built-in approximations are used instead (materials' python_plugins).
     python_plugins: bool = True
     resolution_scale: float = 1.0  # of the camera's resolution, when no resolution is given
-    denoise: bool = False  # Open Image Denoise with albedo and normal AOVs (renderfarm.denoise)
+    denoise: bool = False  # Open Image Denoise with albedo and normal AOVs (renderfarm.frame.denoise)
     denoise_quality: str = "high"  # OIDN's "high", "balanced" or "fast" model
     time_limit: float | None = None  # seconds per frame: render passes of `spp` until it is spent
 

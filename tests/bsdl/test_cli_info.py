@@ -148,6 +148,7 @@ def test_binary_junk_exits_cleanly(write_scene) -> None:
     assert "Traceback" not in out + err
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(not SCRIPT.exists(), reason="console script not installed")
 def test_console_script_exit_status(write_scene, corpus_scene: Path) -> None:
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}

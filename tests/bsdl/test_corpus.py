@@ -17,13 +17,16 @@ from bsdl.info import iter_nodes, summarize
 
 CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"
 HAVE_CPP = shutil.which("cpp") is not None
+LARGE_SCENE = 256 * 1024  # bytes
 
 
 def corpus_files() -> list:
     if not CORPUS.is_dir():
         return [pytest.param(None, marks=pytest.mark.skip(reason=f"no corpus at {CORPUS}"))]
     files = sorted([*CORPUS.rglob("*.bsdl3"), *CORPUS.rglob("*.inc")])
-    return [pytest.param(f, id=str(f.relative_to(CORPUS))) for f in files]
+    # The city of Bern (1.1 MB) takes seconds: a large input, left out of `make test-fast`.
+    return [pytest.param(f, id=str(f.relative_to(CORPUS)),
+                         marks=[pytest.mark.integration] if f.stat().st_size > LARGE_SCENE else []) for f in files]
 
 
 def code_of(path: Path) -> str:

@@ -135,6 +135,7 @@ def mutated(draw: st.DrawFn, original: bytes) -> bytes:
     return bytes(data)
 
 
+@pytest.mark.integration
 @FUZZ
 @given(data=st.data())
 def test_mutated_corpus_scenes(corpus_copy: Path, data: st.DataObject) -> None:
@@ -155,6 +156,7 @@ TOKENS = [
 ]
 
 
+@pytest.mark.integration
 @FUZZ
 @given(tokens=st.lists(st.sampled_from(TOKENS), max_size=80))
 def test_token_soup(tmp_path_factory: pytest.TempPathFactory, tokens: list[str]) -> None:
@@ -181,6 +183,7 @@ def _spec(children: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
 SPECIFIERS = st.recursive(_spec(st.nothing()) | st.sampled_from(["nullobject;"]), _spec, max_leaves=12)
 
 
+@pytest.mark.integration
 @FUZZ
 @given(specs=st.lists(SPECIFIERS, min_size=1, max_size=5))
 def test_random_specifier_trees(tmp_path_factory: pytest.TempPathFactory, specs: list[str]) -> None:
@@ -244,6 +247,7 @@ def test_nul_and_latin1_are_read_with_both_preprocessors(engine: str, tmp_path: 
     assert scene.objects[0].text == "Größe"
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("fraction", [0.2, 0.5, 0.8])
 def test_truncated_corpus_files(fraction: float, corpus_copy: Path) -> None:
     for name in corpus_sources():
@@ -277,6 +281,7 @@ def test_deep_expressions(expr: str, tmp_path: Path) -> None:
     assert isinstance(result, bsdl.Scene)
 
 
+@pytest.mark.integration
 def test_five_megabyte_single_lines(tmp_path: Path) -> None:
     path = tmp_path / "long.bsdl3"
     size = 5 * 1024 * 1024
@@ -292,6 +297,7 @@ def test_five_megabyte_single_lines(tmp_path: Path) -> None:
     check_parse(path)
 
 
+@pytest.mark.integration
 def test_one_megabyte_line_of_specifiers(tmp_path: Path) -> None:
     """Within check_parse's hang limit; its speed is in bench/parse.py (one-line scene)."""
     path = tmp_path / "wide.bsdl3"
@@ -325,6 +331,7 @@ def test_unclosed_literal_parameter_list_does_not_backtrack(tmp_path: Path) -> N
     assert isinstance(check_parse(path), bsdl.BSDLSyntaxError)
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(not HAVE_CPP, reason="the bomb test needs GNU cpp (pcpp is far too slow for it)")
 def test_exponential_define_bomb(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(bsdl.preprocess, "MAX_OUTPUT_BYTES", 1 << 20)

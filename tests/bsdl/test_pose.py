@@ -26,7 +26,7 @@ import bsdl
 from bsdl.pose import pose, to_json
 from bsdl.transforms import to_booga
 from renderfarm.cli import main as cli_main
-from renderfarm.frames import parse_frames
+from renderfarm.farm.frames import parse_frames
 
 SHARED = Path(__file__).parents[3] / "shared"
 VECTORS = SHARED / "animation-vectors.json"
@@ -490,6 +490,7 @@ def test_same_frame_twice_gives_same_hash_and_matrices(scenes) -> None:  # noqa:
     assert len({pose(scene, f).hash for f in (0, 1.5, 3.75, 7)}) == 4  # and the scene does animate
 
 
+@pytest.mark.integration
 def test_pose_in_a_subprocess_gives_the_same_hash(tmp_path: Path) -> None:
     path = tmp_path / "purity.bsdl3"
     path.write_text(HEADER + PURITY_SCENE)
@@ -782,6 +783,7 @@ def test_cli_pose_json_lines(cli_scene: Path) -> None:
     assert [d["hash"] for d in lines] == [pose(scene, f).hash for f in (0, 0.5, 1, 1.5)]
 
 
+@pytest.mark.integration
 def test_cli_console_script_runs(cli_scene: Path) -> None:
     exe = Path(sys.executable).with_name("render-anim")
     if not exe.exists():

@@ -365,6 +365,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.integration
 def test_python_plugins_work_with_wide_llvm_arrays(tmp_path):
     env = _llvm_env()
     probe = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, env=env, timeout=60)

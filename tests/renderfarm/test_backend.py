@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from renderfarm import RenderError, backend
+from renderfarm.errors import RenderError
+from renderfarm.scene import backend
 
 
 def test_version_from_library_names() -> None:
@@ -60,6 +61,7 @@ def test_missing_library_is_a_clean_failure(tmp_path: Path, monkeypatch) -> None
     assert not ok and "not found" in detail
 
 
+@pytest.mark.integration
 def test_doctor_reports_what_it_found() -> None:
     r = subprocess.run([sys.executable, "-m", "renderfarm.cli", "doctor"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -17,9 +17,11 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from renderfarm.exr import read_exr  # noqa: E402
-from renderfarm.manifest import Manifest  # noqa: E402
-from renderfarm.render import frame_filename  # noqa: E402
+from renderfarm.farm.frames import frame_filename  # noqa: E402
+from renderfarm.farm.manifest import Manifest  # noqa: E402
+from renderfarm.io.exr import read_exr  # noqa: E402
+
+pytestmark = pytest.mark.integration
 
 BIN = Path(sys.executable).parent
 SCENE = """using 3D;
@@ -187,9 +189,9 @@ def test_a_frame_that_kills_every_worker_is_reported(tmp_path: Path) -> None:
 
 
 def test_a_worker_with_other_versions_is_refused() -> None:
-    from renderfarm import RenderError
-    from renderfarm.dask_executor import DaskExecutor, environment_report
-    from renderfarm.worker import WorkerSetup
+    from renderfarm.errors import RenderError
+    from renderfarm.farm.dask_executor import DaskExecutor, environment_report
+    from renderfarm.farm.messages import WorkerSetup
 
     good = environment_report("scalar_rgb")
     bad = {**good, "mitsuba": "0.0.1", "variant": None, "variant_error": "llvm_ad_rgb does not work: no libLLVM"}

@@ -11,9 +11,10 @@ import pytest
 
 from bsdl.parser import parse
 from bsdl.pose import pose
-from renderfarm import RenderError, backend
-from renderfarm.denoise import AOVS, Denoiser, aux_integrator, aux_layers
-from renderfarm.translate import RenderSettings, load, translate
+from renderfarm.errors import RenderError
+from renderfarm.frame.denoise import AOVS, Denoiser, aux_integrator, aux_layers
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings, load, translate
 
 SWING = Path(__file__).resolve().parents[2] / "scenes" / "swing.bsdl3"
 SIZE = 48
@@ -33,7 +34,7 @@ def swing():
 def _scene(mi, posed, spp: int, one_pass: bool = False):  # noqa: ANN001, ANN202
     settings = RenderSettings(spp=spp, resolution=(SIZE, SIZE), python_plugins=mi.variant() != "scalar_rgb")
     desc = translate(posed, settings)
-    if one_pass:  # the alternative the renderer measured and does not use (renderfarm.denoise)
+    if one_pass:  # the alternative the renderer measured and does not use (renderfarm.frame.denoise)
         desc["integrator"] = {"type": "aov", "aovs": AOVS, "integrator": desc["integrator"]}
     return load(desc, mi)
 
@@ -98,7 +99,7 @@ def test_aux_layers_keep_edge_coverage_and_clip_the_albedo():
 def test_the_phong_albedo_is_its_diffuse_colour(mi, tmp_path: Path):
     """boogaphong's albedo AOV is kd (not Mitsuba's default, the BSDF at normal incidence, which
     adds the specular lobe): a phong sphere filling the view shows kd in the albedo."""
-    from renderfarm.translate import RenderSettings
+    from renderfarm.scene.translate import RenderSettings
 
     path = tmp_path / "phong.bsdl3"
     path.write_text("using 3D;\ncamera { perspective { eye [0,0,6]; lookat [0,0,0]; up [0,1,0]; fov 10; } }\n"
@@ -180,6 +181,7 @@ def test_denoiser_errors_are_render_errors(monkeypatch):
         Denoiser().denoise(z, z, z)
 
 
+@pytest.mark.integration
 def test_a_render_that_needs_pyoidn_fails_before_any_frame_renders(tmp_path: Path) -> None:
     """With pyoidn hidden (a module shadowing it that fails to import), `render-anim` asked to
     denoise exits 2 with the fix before rendering anything; --no-denoise renders."""

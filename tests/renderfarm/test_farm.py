@@ -1,4 +1,5 @@
-"""The farm with real worker processes: EXR sequence, manifest, resume, stale frames, crashes."""
+"""The farm with real worker processes: EXR sequence, manifest, resume, stale frames, crashes
+(every test here starts processes: `integration`; test_runner.py has the run loop's own logic)."""
 
 from __future__ import annotations
 
@@ -8,20 +9,22 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import Future
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from bsdl.parser import parse
-from renderfarm import backend, farm
-from renderfarm.exr import read_exr
-from renderfarm.manifest import Manifest
-from renderfarm.render import frame_filename
-from renderfarm.translate import RenderSettings
-from renderfarm.worker import FrameTask, WorkerSetup
+from renderfarm.farm.frames import frame_filename
+from renderfarm.farm.local import LocalExecutor
+from renderfarm.farm.manifest import Manifest
+from renderfarm.farm.messages import FrameTask, WorkerSetup
+from renderfarm.farm.runner import FarmReport, frame_fingerprints, run
+from renderfarm.io.exr import read_exr
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings
+
+pytestmark = pytest.mark.integration
 
 SCENE = """using 3D;
 camera { perspective { eye [0,-12,3]; lookat [0,0,1]; resolution (32, 32); } background [.2,.2,.3]; }
@@ -112,18 +115,18 @@ def test_interrupted_run_resumes_with_the_missing_frames(tmp_path: Path) -> None
 
 
 def run_in_process(tmp_path: Path, frames: list[float], settings: RenderSettings, workers: int,
-                   watch=None, **executor_options) -> tuple[farm.FarmReport, Path]:  # noqa: ANN001
-    """farm.run over a LocalExecutor of real worker processes, from this process; `watch(executor)`
+                   watch=None, **executor_options) -> tuple[FarmReport, Path]:  # noqa: ANN001
+    """run over a LocalExecutor of real worker processes, from this process; `watch(executor)`
     returns the event callback (it may inspect or kill the executor's workers)."""
     scene_path = write_scene(tmp_path)
     scene = parse(scene_path)
     out = tmp_path / "out"
     choice = backend.choose("auto")
     setup = WorkerSetup(str(scene_path), "auto", choice.variant, choice.llvm_path, 1, scene=scene)
-    executor = farm.LocalExecutor(setup, workers, **executor_options)
+    executor = LocalExecutor(setup, workers, **executor_options)
     try:
-        fps = farm.frame_fingerprints(scene, frames, settings, choice.variant, 0, {})
-        report = farm.run(frames, fps, Manifest(out), executor, lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0),
+        fps = frame_fingerprints(scene, frames, settings, choice.variant, 0, {})
+        report = run(frames, fps, Manifest(out), executor, lambda f: FrameTask(f, str(out), settings, 1, 0.5, 0),
                           on_event=watch(executor) if watch else None)
     finally:
         executor.shutdown()
@@ -136,7 +139,7 @@ def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
     frames = [float(f) for f in range(6)]
     killed: list[int] = []
 
-    def watch(executor: farm.LocalExecutor):  # noqa: ANN202
+    def watch(executor: LocalExecutor):  # noqa: ANN202
         def on_event(kind: str, data: dict) -> None:
             if kind == "tick" and not killed:
                 with executor.lock:
@@ -158,7 +161,7 @@ def test_a_dead_worker_hands_back_its_prefetched_frames(tmp_path: Path) -> None:
     frames = [float(f) for f in range(4)]
     held: list[list[float]] = []
 
-    def watch(executor: farm.LocalExecutor):  # noqa: ANN202
+    def watch(executor: LocalExecutor):  # noqa: ANN202
         def on_event(kind: str, data: dict) -> None:
             if kind == "tick" and not held:
                 with executor.lock:
@@ -228,7 +231,7 @@ def probe_movie(path: Path) -> tuple[int, int, int, float]:
     """(frames, width, height, duration in s) of a movie, decoded with the bundled ffmpeg."""
     import re
 
-    from renderfarm.movie import ffmpeg_exe
+    from renderfarm.io.movie import ffmpeg_exe
 
     info = subprocess.run([ffmpeg_exe(), "-hide_banner", "-i", str(path)], capture_output=True, text=True).stderr
     size = re.search(r"Video: .*?, (\d+)x(\d+)", info)
@@ -269,63 +272,6 @@ def test_a_fallback_material_is_warned_once_per_run(tmp_path: Path) -> None:
     assert r.stderr.count("shader programs are not supported yet") == 1 and "Traceback" not in r.stderr
 
 
-def test_a_frame_error_names_an_internal_fault_by_its_place_not_a_traceback() -> None:
-    from renderfarm import RenderError
-    from renderfarm.worker import describe_error
-
-    def fault() -> None:
-        {}["missing"]  # noqa: B018 - the internal fault under test
-
-    try:
-        fault()
-    except KeyError as exc:
-        text = describe_error(exc)
-    assert text.startswith("KeyError: 'missing' (raised at test_farm.py:") and text.endswith("in fault)")
-    assert "Traceback" not in text
-    try:
-        raise RenderError("the scene has no camera")
-    except RenderError as exc:
-        assert describe_error(exc) == "RenderError: the scene has no camera"
-
-
-def test_the_default_worker_count_fills_the_cores_with_render_threads(monkeypatch) -> None:
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 4, 5, 6, 7})
-    assert farm.default_workers() == 8
-    assert farm.default_workers(2) == 4 and farm.default_workers(3) == 2
-    assert farm.default_workers(16) == 1  # never none
-
-
-class _Immediate:
-    """An executor whose frames finish as they are submitted (for farm.run's own logic)."""
-
-    def submit(self, task: SimpleNamespace) -> Future:
-        fut: Future = Future()
-        fut.set_result({"file": frame_filename(task.frame), "seed": 1, "seconds": 0.0})
-        return fut
-
-    def in_progress(self) -> list[float]:
-        return []
-
-
-def test_the_first_frames_render_while_later_ones_are_still_checked(tmp_path: Path) -> None:
-    """farm.run checks frames against the manifest in slices: with slow fingerprints (a long
-    animation), frames are handed out and recorded before the last ones are fingerprinted, and
-    the plan (how many were current) follows once all are checked."""
-    frames = [float(i) for i in range(400)]
-
-    class SlowFingerprints(dict):
-        def __getitem__(self, frame: float) -> str:
-            time.sleep(0.001)  # ~0.4 s for all: several scan slices
-            return "fp"
-
-    events: list[str] = []
-    report = farm.run(frames, SlowFingerprints(), Manifest(tmp_path), _Immediate(), lambda f: SimpleNamespace(frame=f),
-                      on_event=lambda kind, data: events.append(kind))
-    assert sorted(report.rendered) == frames and events.count("frame") == 400
-    assert events.index("frame") < events.index("plan") < len(events) - 1  # recorded while checking
-    assert len(Manifest(tmp_path).frames) == 400
-
-
 def test_workers_are_recycled_after_memory_growth(tmp_path: Path) -> None:
     """--recycle-growth: a worker whose RSS grew past the limit since its start-up takes no new
     frame and is replaced; with a 1-byte limit every worker renders at most the frame it had
@@ -341,7 +287,7 @@ def test_a_second_render_into_a_busy_folder_stops_at_once(tmp_path: Path) -> Non
     scene = write_scene(tmp_path)
     out = tmp_path / "out"
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from pathlib import Path; from renderfarm.folderlock import output_lock\n"
+        "import sys, time; from pathlib import Path; from renderfarm.farm.folderlock import output_lock\n"
         f"with output_lock(Path({str(out)!r})):\n    print('held', flush=True); time.sleep(120)")],
         stdout=subprocess.PIPE, text=True)
     try:
@@ -431,27 +377,6 @@ def test_a_full_disk_stops_the_run_and_a_rerun_resumes(tmp_path: Path) -> None:
     assert len(summary["skipped"]) == 3 and len(summary["rendered"]) == 37 and summary["movie"]
 
 
-def test_a_manifest_that_cannot_be_written_stops_the_run(tmp_path: Path) -> None:
-    """The journal append failing (a full disk) stops the run with the reason instead of
-    raising out of farm.run; the frames recorded before it are kept."""
-    import errno
-
-    class FullAfterFive(Manifest):
-        def record(self, rec) -> None:  # noqa: ANN001
-            if len(self.frames) >= 5:
-                raise OSError(errno.ENOSPC, "No space left on device")
-            super().record(rec)
-
-        def close(self) -> None:
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-    frames = [float(i) for i in range(20)]
-    report = farm.run(frames, {f: "fp" for f in frames}, FullAfterFive(tmp_path), _Immediate(),
-                      lambda f: SimpleNamespace(frame=f))
-    assert report.stopped.startswith(f"cannot record frames in {tmp_path}: [Errno 28]")
-    assert len(Manifest(tmp_path).frames) == 5 and report.rendered[:5] == frames[:5]
-
-
 def test_an_output_folder_that_cannot_be_made_is_an_error_not_a_traceback(tmp_path: Path) -> None:
     scene = write_scene(tmp_path)
     (tmp_path / "file").write_text("not a folder")
@@ -476,18 +401,6 @@ def test_a_hung_frame_is_killed_after_the_frame_timeout_and_retried(tmp_path: Pa
     assert "frame 2 ran for more than 1.5 s (the frame timeout); its worker" in r.stderr and "retrying" in r.stderr
     assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
     assert time.monotonic() - started < 60
-
-
-def test_the_automatic_frame_timeout_follows_the_frame_times() -> None:
-    auto = farm.FrameTimeout()
-    assert auto.limit() is None  # nothing known before 3 frames: the first ones compile
-    for seconds in (0.2, 0.3, 0.25):
-        auto.finished(seconds)
-    assert auto.limit() == farm.AUTO_TIMEOUT_FLOOR  # short frames: the floor
-    for _ in range(10):
-        auto.finished(100.0)
-    assert auto.limit() == 2000.0  # 20x the median
-    assert farm.FrameTimeout(5.0).limit() == 5.0 and farm.FrameTimeout(0.0).limit() is None
 
 
 def test_an_interrupt_during_long_frames_ends_the_run_at_once(tmp_path: Path) -> None:

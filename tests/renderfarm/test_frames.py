@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from renderfarm import RenderError
-from renderfarm.frames import MAX_FRAMES, parse_frames
+from renderfarm.errors import RenderError
+from renderfarm.farm.frames import MAX_FRAMES, parse_frames
 
 
 def test_thesis_swing_cycle_is_48_frames_half_open() -> None:
@@ -128,7 +128,7 @@ def test_range_matches_decimal_slice_semantics(start: Decimal, stop: Decimal, st
 
 # --- frame file names ---------------------------------------------------------------------------
 
-from renderfarm.render import frame_filename  # noqa: E402
+from renderfarm.farm.frames import frame_filename  # noqa: E402
 
 
 def test_frame_names_are_stable() -> None:

@@ -1,4 +1,4 @@
-"""renderfarm.geometry: meshes of every BSDL primitive, checked geometrically.
+"""renderfarm.scene.geometry: meshes of every BSDL primitive, checked geometrically.
 
 Each primitive is checked for its analytic extent (within tessellation error), non-degenerate
 faces, normals that agree with the winding, and, for closed shapes, a closed consistently
@@ -18,7 +18,7 @@ from bsdl.errors import NOWHERE, Loc
 from bsdl.nurbs import InterpolationCurve
 from bsdl.parser import parse
 from bsdl.pose import pose
-from renderfarm.geometry import MeshData, merge, tessellate, text_layout
+from renderfarm.scene.geometry import MeshData, merge, tessellate, text_layout
 
 L = NOWHERE
 RNG_SEED = 20240611

@@ -1,4 +1,4 @@
-"""Golden checks (renderfarm.golden): the repository's goldens pass (posed-scene snapshots and
+"""Golden checks (renderfarm.checks.golden): the repository's goldens pass (posed-scene snapshots and
 pixels), real changes fail with a diff that names what changed, and re-renders with 20 other
 seeds stay within the documented tolerance (no false alarms)."""
 
@@ -14,10 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 import bsdl
-from renderfarm import backend
-from renderfarm.cli import main
-from renderfarm.exr import read_exr
-from renderfarm.golden import (
+from renderfarm.checks.golden import (
     GoldenSettings,
     Tolerance,
     compare_images,
@@ -26,12 +23,15 @@ from renderfarm.golden import (
     snapshot,
     snapshot_text,
 )
-from renderfarm.render import render_frame
-from renderfarm.translate import RenderSettings
+from renderfarm.cli import main
+from renderfarm.frame.render import render_frame
+from renderfarm.io.exr import read_exr
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings
 
 pytest_plugins = ["pytester"]
-if not any(ep.value == "renderfarm.pytest_plugin" for ep in entry_points(group="pytest11")):
-    pytest_plugins.append("renderfarm.pytest_plugin")  # an editable install made before the entry point
+if not any(ep.value == "renderfarm.checks.pytest_plugin" for ep in entry_points(group="pytest11")):
+    pytest_plugins.append("renderfarm.checks.pytest_plugin")  # an editable install made before the entry point
 
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "tests" / "golden"
@@ -163,7 +163,7 @@ def test_pixel_layer_alone_sees_a_one_unit_move(mi, tmp_path: Path) -> None:
     moved = _modified_swing(tmp_path, "box ([-3.5,-1,4.8],[3.5,1,5])", "box ([-3.5,-1,5.8],[3.5,1,6])")
     scene = bsdl.parse(moved)
     s = GoldenSettings()
-    r = render_frame(scene, 0.0, RenderSettings(spp=s.spp, resolution=s.resolution), tmp_path / "out", mi,
+    r = render_frame(scene, 0.0, RenderSettings(spp=s.spp, resolution=s.resolution), tmp_path / "out.exr", mi,
                      variant=_variant())
     golden, _ = read_exr(GOLDEN / "swing" / "frame_+000000.000000.exr")
     cmp = compare_images(golden, read_exr(r.path)[0])
@@ -194,6 +194,7 @@ def test_compare_images_semantics() -> None:
 SEED_CASES = [(SWING, 6.0), (GOLDEN / "scenes" / "turnAround.bsdl3", 5.0)]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("scene_path", "frame"), SEED_CASES, ids=["swing", "turnAround"])
 def test_other_seeds_pass_within_tolerance(mi, scene_path: Path, frame: float, tmp_path: Path) -> None:
     """No false alarm: a golden rendered with base seed 0 and 20 re-renders with base seeds 1..20 at
@@ -202,7 +203,7 @@ def test_other_seeds_pass_within_tolerance(mi, scene_path: Path, frame: float, t
     settings = RenderSettings(spp=1024, resolution=(32, 32))
 
     def render(seed: int) -> np.ndarray:
-        r = render_frame(scene, frame, settings, tmp_path / str(seed), mi, variant=_variant(), base_seed=seed)
+        r = render_frame(scene, frame, settings, tmp_path / f"{seed}.exr", mi, variant=_variant(), base_seed=seed)
         return read_exr(r.path)[0]
 
     golden = render(0).astype(np.float16)  # as stored
@@ -250,13 +251,14 @@ def test_cli_exit_codes_and_explicit_update(mi, tmp_path: Path) -> None:
     assert r.exit_code == 2
 
 
+@pytest.mark.integration
 def test_pytest_plugin_fixture_and_update_option(mi, pytester: pytest.Pytester) -> None:
     shutil.copy(SWING, pytester.path / "swing.bsdl3")
     pytester.makepyfile(test_user="""
         def test_swing(render_anim_check):
             render_anim_check("swing.bsdl3", golden="golden/swing", frames="0,6")
     """)
-    args = [] if "renderfarm.pytest_plugin" not in pytest_plugins else ["-p", "renderfarm.pytest_plugin"]
+    args = [] if "renderfarm.checks.pytest_plugin" not in pytest_plugins else ["-p", "renderfarm.checks.pytest_plugin"]
     args += ["-p", "no:cacheprovider", "-q"]
     pytester.runpytest_inprocess(*args).assert_outcomes(failed=1)  # no golden yet: an error, not a silent write
     assert not (pytester.path / "golden").exists()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from renderfarm import manifest as manifest_module
-from renderfarm.manifest import JOURNAL_NAME, MANIFEST_NAME, FrameRecord, Manifest
+from renderfarm.farm import manifest as manifest_module
+from renderfarm.farm.manifest import JOURNAL_NAME, MANIFEST_NAME, FrameRecord, Manifest
 
 
 def record(i: int, fp: str = "f" * 24) -> FrameRecord:
@@ -51,14 +51,14 @@ def test_the_fingerprinted_versions_are_the_installed_ones(tmp_path: Path, monke
     importlib.metadata, and fall back to it where no such folder exists."""
     import importlib.metadata as md
 
-    import renderfarm
+    from renderfarm import versions as provenance
 
     for package in ("mitsuba", "drjit", "pyoidn"):
-        assert renderfarm.versions()[package] == md.version(package)
+        assert provenance.versions()[package] == md.version(package)
     (tmp_path / "mitsuba-0.0.1.dist-info").mkdir()  # a stale copy earlier on the path wins, as it would for imports
     monkeypatch.setattr("sys.path", [str(tmp_path), "/nonexistent"])
-    assert renderfarm._dist_info_version("mitsuba") == "0.0.1"
-    assert renderfarm._dist_info_version("drjit") is None
+    assert provenance._dist_info_version("mitsuba") == "0.0.1"
+    assert provenance._dist_info_version("drjit") is None
 
 
 def test_snapshots_grow_rarer_as_the_manifest_grows(tmp_path: Path, monkeypatch) -> None:

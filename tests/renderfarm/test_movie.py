@@ -13,11 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from renderfarm import RenderError, movie
-from renderfarm.exr import write_exr
-from renderfarm.movie import MovieError, MovieReport, MovieSettings, assemble, find_gaps, infer_step, mpeg1_rate
-from renderfarm.render import frame_filename
-from renderfarm.tonemap import to_srgb8
+from renderfarm.errors import RenderError
+from renderfarm.farm.frames import frame_filename
+from renderfarm.io import movie
+from renderfarm.io.exr import write_exr
+from renderfarm.io.movie import MovieError, MovieReport, MovieSettings, assemble, find_gaps, infer_step, mpeg1_rate
+from renderfarm.io.tonemap import to_srgb8
 
 W, H = 32, 24
 
@@ -64,6 +65,7 @@ def _hidden_files(folder: Path) -> list[str]:
 
 # --- encoding -----------------------------------------------------------------------------------
 
+@pytest.mark.integration
 def test_mp4_8_frames_at_24_fps_is_a_third_of_a_second(tmp_path: Path) -> None:
     frames = _write_frames(tmp_path, list(range(8)))
     out = tmp_path / "out.mp4"
@@ -79,6 +81,7 @@ def test_mp4_8_frames_at_24_fps_is_a_third_of_a_second(tmp_path: Path) -> None:
     assert _hidden_files(tmp_path) == []
 
 
+@pytest.mark.integration
 def test_mpg_at_12_fps_duplicates_each_frame_at_24(tmp_path: Path) -> None:
     frames = _write_frames(tmp_path, list(range(8)))
     out = tmp_path / "out.mpg"
@@ -101,6 +104,7 @@ def test_mpg_at_a_standard_rate_is_not_duplicated(tmp_path: Path) -> None:
     assert (report.fps, report.duplicated, report.frame_count, report.notes) == (25.0, 1, 4, [])
 
 
+@pytest.mark.integration
 def test_mpg_at_a_rate_with_no_multiple_is_approximate(tmp_path: Path) -> None:
     frames = _write_frames(tmp_path, list(range(7)))
     report = assemble(frames, tmp_path / "out.mpg", MovieSettings(fps=7, format="mpg"))
@@ -119,6 +123,7 @@ def test_mpeg1_rate_choice(fps: float, rate: Fraction, k: int, exact: bool) -> N
     assert mpeg1_rate(fps) == (rate, k, exact)
 
 
+@pytest.mark.integration
 def test_odd_size_mp4_is_padded_and_mpg_kept(tmp_path: Path) -> None:
     frames = _write_frames(tmp_path, list(range(3)), size=(33, 25))
     mp4 = assemble(frames, tmp_path / "odd.mp4", MovieSettings())
@@ -129,6 +134,7 @@ def test_odd_size_mp4_is_padded_and_mpg_kept(tmp_path: Path) -> None:
     assert mpg.frame_count == 3 and mpg.notes == []
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("fmt", ["mp4", "mpg"])
 def test_first_frame_colour_matches_tone_mapped_exr(tmp_path: Path, fmt: str) -> None:
     colour = (0.1, 0.25, 0.4)
@@ -141,6 +147,7 @@ def test_first_frame_colour_matches_tone_mapped_exr(tmp_path: Path, fmt: str) ->
     assert np.all(np.abs(got - expected) <= 12), (got, expected)
 
 
+@pytest.mark.integration
 def test_fractional_frames_sort_by_value(tmp_path: Path) -> None:
     values = [k / 2 for k in range(8)]  # 0, 0.5, ..., 3.5; grey rises with the value
     frames = _write_frames(tmp_path, values)
@@ -183,6 +190,7 @@ def test_expected_step_catches_what_inference_cannot(tmp_path: Path) -> None:
         assemble(frames, tmp_path / "b.mp4", MovieSettings(), expected_step=1)
 
 
+@pytest.mark.integration
 def test_allow_gaps_makes_the_movie_with_a_note(tmp_path: Path) -> None:
     frames = _write_frames(tmp_path, [0, 1, 2, 4, 6, 7])
     out = tmp_path / "g.mp4"
@@ -265,6 +273,7 @@ def test_failed_encode_leaves_no_temp_and_keeps_existing_movie(tmp_path: Path, m
     assert sorted(p.name for p in out_dir.iterdir()) == ["anim.mp4"]
 
 
+@pytest.mark.integration
 def test_real_ffmpeg_error_is_quoted_and_cleaned_up(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     frames = _write_frames(tmp_path, list(range(2)), size=(33, 25))
     # Drop the pad filter: libx264 then refuses the odd size, as the notes measured.

@@ -13,11 +13,12 @@ import pytest
 
 from bsdl.parser import parse
 from bsdl.pose import pose
-from renderfarm import backend
-from renderfarm.exr import read_exr, write_exr
-from renderfarm.quality import DEFAULT_PRESET, PRESETS, resolve_quality
-from renderfarm.render import frame_filename, render_posed
-from renderfarm.translate import RenderSettings
+from renderfarm.farm.frames import frame_filename
+from renderfarm.frame.quality import DEFAULT_PRESET, PRESETS, resolve_quality
+from renderfarm.frame.render import render_posed
+from renderfarm.io.exr import read_exr, write_exr
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings
 
 SCENE = """using 3D;
 camera { perspective { eye [0,-12,3]; lookat [0,0,1]; resolution (40, 32); } background [.2,.2,.3]; }
@@ -56,6 +57,7 @@ def test_presets_resolve_to_the_documented_settings() -> None:
         resolve_quality("ultra")
 
 
+@pytest.mark.integration
 def test_a_preset_sets_size_samples_and_denoising_and_options_override_it(scene_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "preview"
     r = cli(str(scene_file), "--frames", "1", "--quality", "preview", "--out", str(out), "--no-movie", "--quiet")
@@ -72,6 +74,7 @@ def test_a_preset_sets_size_samples_and_denoising_and_options_override_it(scene_
     assert header["denoised"] == 0
 
 
+@pytest.mark.integration
 def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(scene_file: Path,
                                                                               tmp_path: Path) -> None:
     out = tmp_path / "out"
@@ -118,6 +121,7 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
     assert np.array_equal(restored, final) and restored_header["scene_hash"] == header["scene_hash"]
 
 
+@pytest.mark.integration
 def test_redenoise_refuses_frames_without_layers(scene_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert cli(str(scene_file), "--frames", "0", "--spp", "2", "--no-denoise", "--out", str(out),
@@ -150,6 +154,7 @@ def _fields(settings: RenderSettings) -> dict:
     return {name: getattr(settings, name) for name in settings.__dataclass_fields__}
 
 
+@pytest.mark.integration
 def test_the_time_limit_and_samples_taken_are_recorded(scene_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     r = cli(str(scene_file), "--frames", "0", "--spp", "1", "--time-limit", "0.5", "--no-denoise",
@@ -161,6 +166,7 @@ def test_the_time_limit_and_samples_taken_are_recorded(scene_file: Path, tmp_pat
     assert header["time_limit"] == 0.5
 
 
+@pytest.mark.integration
 def test_golden_checks_of_denoised_renders_compare_the_raw_layer(scene_file: Path, tmp_path: Path) -> None:
     golden = tmp_path / "golden"
     r = cli("check", str(scene_file), "--golden", str(golden), "--frames", "1", "--update", "--denoise",

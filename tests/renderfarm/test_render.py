@@ -14,10 +14,11 @@ import pytest
 from bsdl.errors import BSDLError
 from bsdl.parser import parse
 from bsdl.pose import pose
-from renderfarm import backend
-from renderfarm.exr import read_exr
-from renderfarm.render import frame_filename, frame_seed, render_frame
-from renderfarm.translate import RenderSettings
+from renderfarm.farm.frames import frame_filename
+from renderfarm.frame.render import frame_seed, render_frame
+from renderfarm.io.exr import read_exr
+from renderfarm.scene import backend
+from renderfarm.scene.translate import RenderSettings
 
 CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"
 SIZE = 40
@@ -38,6 +39,10 @@ def _corpus_scenes() -> list[Path]:
 
 
 SCENES = _corpus_scenes()
+# Each corpus scene once; the city of Bern (1.1 MB, seconds a render) is a large input, left out
+# of `make test-fast`.
+SCENE_PARAMS = [pytest.param(p, id=str(p.relative_to(CORPUS)),
+                             marks=[pytest.mark.integration] if p.stat().st_size > 256 * 1024 else []) for p in SCENES]
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +57,7 @@ def _render_text(mi_variant, tmp_path: Path, text: str, spp: int):
     path = tmp_path / "scene.bsdl3"
     path.write_text(text)
     scene = parse(path)
-    result = render_frame(scene, 0.0, RenderSettings(spp=spp), tmp_path, mi, variant=variant)
+    result = render_frame(scene, 0.0, RenderSettings(spp=spp), tmp_path / frame_filename(0.0), mi, variant=variant)
     return scene, read_exr(result.path)[0]
 
 
@@ -60,13 +65,13 @@ def _render(mi_variant, path: Path, frame: float, out: Path, spp: int = 4, size:
     mi, variant = mi_variant
     scene = parse(path)
     settings = RenderSettings(spp=spp, resolution=(size, size))
-    result = render_frame(scene, frame, settings, out, mi, variant=variant)
+    result = render_frame(scene, frame, settings, out / frame_filename(frame), mi, variant=variant)
     image, header = read_exr(result.path)
     return scene, result, image, header
 
 
 @pytest.mark.skipif(not SCENES, reason="corpus not available")
-@pytest.mark.parametrize("path", SCENES, ids=[str(p.relative_to(CORPUS)) for p in SCENES])
+@pytest.mark.parametrize("path", SCENE_PARAMS)
 def test_corpus_scene_renders_at_frame_0(mi, path: Path, tmp_path: Path) -> None:
     scene, result, image, header = _render(mi, path, 0.0, tmp_path)
     assert image.shape == (SIZE, SIZE, 4)
@@ -125,7 +130,7 @@ def _projected_box(posed, width: int, height: int):
 
 
 @pytest.mark.skipif(not SCENES, reason="corpus not available")
-@pytest.mark.parametrize("path", SCENES, ids=[str(p.relative_to(CORPUS)) for p in SCENES])
+@pytest.mark.parametrize("path", SCENE_PARAMS)
 def test_silhouettes_lie_inside_the_projected_bounds(mi, path: Path, tmp_path: Path) -> None:
     """Every covered pixel (alpha > 0) lies inside the union of the posed shapes' projected
     world boxes: a wrong fov, a mirrored or upside-down view, or misplaced geometry fails."""
@@ -190,6 +195,7 @@ def test_rerender_gives_identical_pixels(mi, tmp_path: Path) -> None:
     assert not np.array_equal(first, other)
 
 
+@pytest.mark.integration
 def test_scalar_backend_renders_in_a_fresh_process(tmp_path: Path) -> None:
     """The scalar fallback works on any machine (one variant per process, hence a subprocess)."""
     path = tmp_path / "s.bsdl3"
@@ -239,13 +245,13 @@ move { action (0, 1) { direction ([4,0,0]); } sphere (.5, [-2,0,0]) { matte { di
 """)
     mi_, variant = mi
     scene = parse(path)
-    sharp = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "a", mi_, variant=variant)
-    blurred = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "b", mi_, variant=variant,
+    sharp = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "a.exr", mi_, variant=variant)
+    blurred = render_frame(scene, 0.5, RenderSettings(spp=32), tmp_path / "b.exr", mi_, variant=variant,
                            motion_blur=8, shutter=0.5)
     a, _ = read_exr(sharp.path)
     b, header = read_exr(blurred.path)
     assert header["motion_blur"] == 8 and header["spp_taken"] == 32  # 8 time samples x 4 spp
-    odd = render_frame(scene, 0.5, RenderSettings(spp=10), tmp_path / "c", mi_, variant=variant, motion_blur=3)
+    odd = render_frame(scene, 0.5, RenderSettings(spp=10), tmp_path / "c.exr", mi_, variant=variant, motion_blur=3)
     assert read_exr(odd.path)[1]["spp_taken"] == 10 == odd.spp  # 4 + 3 + 3, the remainder first
     covered_a = (a[..., 3] > 0.02).sum()
     covered_b = (b[..., 3] > 0.02).sum()
@@ -275,7 +281,7 @@ sphere (.4, [1, 0, .6]) { matte { diffuse [1,1,1]; } }
 def test_a_translation_memo_gives_exactly_the_fresh_translation(name: str) -> None:
     """Frames translated with a memo (reusing unchanged groups' merged geometry) equal fresh
     translations array for array; static groups are reused (the same arrays), moving ones not."""
-    from renderfarm.translate import TranslationMemo, translate
+    from renderfarm.scene.translate import TranslationMemo, translate
 
     path = CORPUS / name
     if not path.exists():
@@ -320,7 +326,7 @@ sphere (.6, [.3, 0, .2]) {{ matte {{ diffuse [1,1,1]; }} }}
     scene = parse(path)
 
     def centroid(compat: str | None) -> np.ndarray:
-        result = render_frame(scene, 0.0, RenderSettings(spp=256, compat=compat), tmp_path / str(compat), mi_,
+        result = render_frame(scene, 0.0, RenderSettings(spp=256, compat=compat), tmp_path / f"{compat}.exr", mi_,
                               variant=variant)
         alpha = read_exr(result.path)[0][..., 3].astype(np.float64)
         rows, cols = np.indices(alpha.shape)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from renderfarm.statistical import Estimate, estimate, t_two_sided_p, welch_test
+from renderfarm.checks.statistical import Estimate, estimate, t_two_sided_p, welch_test
 
 ROOT = Path(__file__).resolve().parents[2]
 

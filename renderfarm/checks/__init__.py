@@ -1,0 +1,1 @@
+"""Checks of rendered output: golden images, statistical comparison, the pytest plugin, the gallery."""

@@ -1,0 +1,285 @@
+"""The render job: a scene, its frames, an output folder, the settings and where to render, as one
+value (`RenderJob`), and the one function that runs it (`run_job`), reporting what happens as
+events. The CLI, the golden checks and the benchmarks all render through it.
+
+    job = RenderJob.for_scene(parsed, RenderSettings(spp=8), frames=[0.0, 0.5])
+    report = run_job(job, on_event=print_event)
+
+What a run does, in order: check that the scene has a camera at its first frame; choose the
+backend; lock the output folder (one writer per folder) and read its manifest (refusing a folder
+of another scene unless `force`); start the executor (local workers boot while the frames are
+fingerprinted here); render what is missing or stale through runner.run; then assemble the movie
+from every finished frame of the folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import bsdl
+from renderfarm.errors import RenderError
+from renderfarm.io.movie import MovieReport, MovieSettings
+from renderfarm.scene.translate import RenderSettings
+
+from .executor import Executor
+from .frames import parse_frames
+from .manifest import Manifest
+from .policy import RecyclePolicy
+from .runner import FarmReport
+
+EventSink = Callable[[str, dict[str, Any]], None]
+# The run loop's own events (runner.run): what a progress display follows.
+FARM_EVENTS = frozenset({"plan", "frame", "retry", "failed", "tick"})
+
+
+@dataclass(frozen=True, slots=True)
+class LocalWorkers:
+    """Worker processes on this machine (the default): `workers` of them (None: the cores divided
+    by `threads`), each rendering with `threads` threads."""
+
+    workers: int | None = None
+    threads: int = 1
+    recycle: RecyclePolicy = field(default_factory=RecyclePolicy)
+    frame_timeout: float | None = None  # seconds; None: automatic (policy.FrameTimeout), 0: never
+
+
+@dataclass(frozen=True, slots=True)
+class DaskCluster:
+    """A Dask distributed cluster: the scheduler at `address`, or a LocalCluster of
+    `local_workers` processes on loopback. With `shared_output` the workers write into the output
+    folder themselves (a shared filesystem); otherwise the EXR bytes come back to this process."""
+
+    address: str | None = None
+    local_workers: int | None = None
+    shared_output: bool = False
+    threads: int = 1
+    recycle: RecyclePolicy = field(default_factory=RecyclePolicy)
+    frame_timeout: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class InProcess:
+    """This process renders, one frame at a time (inline.InlineExecutor). `mi`: an already
+    activated mitsuba module (its variant is the job's); None activates the job's variant here."""
+
+    mi: Any = None
+    threads: int | None = None
+
+
+ExecutorChoice = LocalWorkers | DaskCluster | InProcess
+
+
+@dataclass(frozen=True, slots=True)
+class RenderJob:
+    """Everything a render depends on. `scene` is the parsed and checked scene (workers render
+    exactly it, even if the file is edited meanwhile); `scene_path` names it in the manifest."""
+
+    scene: bsdl.Scene
+    scene_path: Path
+    frames: tuple[float, ...]
+    out: Path
+    settings: RenderSettings = field(default_factory=RenderSettings)
+    variant: str = "auto"  # backend.VARIANTS
+    preprocessor: str = "auto"  # how workers that re-parse the file preprocess it
+    base_seed: int = 0
+    motion_blur: int = 1
+    shutter: float = 0.5
+    force: bool = False  # re-render current frames; start a folder of another scene afresh
+    retries: int = 2  # of a frame whose worker died
+    executor: ExecutorChoice = field(default_factory=LocalWorkers)
+    movie: MovieSettings | None = field(default_factory=MovieSettings)  # None: no movie
+
+    @classmethod
+    def for_scene(cls, scene: bsdl.Scene, settings: RenderSettings | None = None, *,
+                  frames: list[float] | str | None = None, out: str | Path | None = None, **options: Any) -> RenderJob:
+        """A job for a parsed scene with the CLI's defaults: `frames` (a list or a frame spec)
+        default to default_frames(scene), `out` to render/<scene stem>."""
+        path = Path(scene.path)
+        if frames is None:
+            frames = default_frames(scene)
+        elif isinstance(frames, str):
+            frames = parse_frames(frames)
+        return cls(scene, path, tuple(float(f) for f in frames), Path(out) if out else default_out(path),
+                   settings or RenderSettings(), **options)
+
+
+def default_frames(scene: bsdl.Scene) -> list[float]:
+    """The scene's animation window at step 1 (one cycle of a looping animation); frame 0 for a
+    static scene."""
+    from bsdl.info import animation_window
+
+    window = animation_window(scene)
+    return [0.0] if window is None else parse_frames(f"{window[0]!r}:{window[1]!r}")
+
+
+def default_out(scene_path: str | Path) -> Path:
+    """render/<scene stem>: the EXRs go there and the movie beside it."""
+    return Path("render") / Path(scene_path).stem
+
+
+@dataclass(slots=True)
+class JobReport:
+    """What a run did: the run loop's report (rendered, skipped, failed, stopped, ...), the
+    variant it rendered with and the movie it wrote, if any."""
+
+    farm: FarmReport
+    out: Path
+    variant: str
+    movie: MovieReport | None = None
+
+
+def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
+    """Render `job` (see the module docstring), reporting events to `on_event(kind, data)`:
+    "warning" {message, source: "backend" | "materials"}, "executor" {kind, where, dashboard},
+    the run loop's FARM_EVENTS, "rendered" (the FarmReport, once the frames are done) and "movie"
+    (the MovieReport). Raises RenderError/BSDLError/OSError for a job that cannot run; a
+    KeyboardInterrupt stops the executor and propagates (finished frames are kept)."""
+    from .folderlock import output_lock
+
+    emit = on_event or (lambda kind, data: None)
+    if not job.frames:
+        raise RenderError("the job has no frames")
+    pose_cache: dict = {}  # this process's poses (the check, fingerprints, warnings) share one plan
+    _check_camera(job, pose_cache)
+    choice = _choose_backend(job)
+    if choice.warning:
+        emit("warning", {"message": choice.warning, "source": "backend"})
+    with output_lock(job.out):  # from before the manifest is read to the end, movie included
+        manifest = _open_manifest(job)
+        from .runner import cleanup_partial_files
+
+        cleanup_partial_files(job.out)
+        executor = _start_executor(job, choice, manifest, emit)
+        try:
+            report = _render_frames(job, choice, manifest, executor, pose_cache, emit)
+        finally:
+            executor.shutdown()
+        emit("rendered", {"report": report, "out": job.out})
+        result = JobReport(report, job.out, choice.variant)
+        done = [] if job.movie is None or report.stopped else manifest.done_frames()
+        if done:
+            result.movie = assemble_movie(job.out, job.movie, done=done)
+            emit("movie", {"report": result.movie})
+    return result
+
+
+def _check_camera(job: RenderJob, pose_cache: dict) -> None:
+    """A scene without a camera that is on fails here, not in every worker for every frame."""
+    from bsdl.info import first_camera
+    from bsdl.pose import pose
+    from renderfarm.scene.translate import NO_CAMERA
+
+    if first_camera(job.scene) is None and pose(job.scene, job.frames[0], compat=job.settings.compat,
+                                                cache=pose_cache).camera is None:
+        raise RenderError(f"{job.scene_path}: {NO_CAMERA}")
+
+
+def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
+    from renderfarm.scene import backend
+
+    if isinstance(job.executor, InProcess) and job.executor.mi is not None:
+        active = backend.active_choice()
+        if active is None:
+            raise RenderError("a mitsuba module was passed but no backend was activated")
+        return active
+    return backend.choose(job.variant)
+
+
+def _open_manifest(job: RenderJob) -> Manifest:
+    manifest = Manifest(job.out, str(job.scene_path.resolve()))
+    if manifest.recorded_scene not in (None, manifest.scene):
+        # Two scenes' frames in one folder would make one movie (the default folder is named
+        # after the scene's file name only, so scenes/a/x.bsdl3 and scenes/b/x.bsdl3 meet).
+        if not job.force:
+            raise RenderError(f"{job.out} holds frames rendered from {manifest.recorded_scene}, not {manifest.scene}; "
+                              f"render into another --out, or add --force to start the folder afresh")
+        manifest.forget_all()
+    return manifest
+
+
+def _start_executor(job: RenderJob, choice, manifest: Manifest, emit: EventSink) -> Executor:  # noqa: ANN001
+    """The job's executor, started: local workers are prestarted (they boot while the frames are
+    fingerprinted), as many as frames are probably to render."""
+    from .messages import WorkerSetup
+
+    spec = job.executor
+    if isinstance(spec, InProcess):
+        from renderfarm.scene import backend
+
+        from .inline import InlineExecutor
+
+        mi = spec.mi if spec.mi is not None else backend.activate(choice, spec.threads)
+        return InlineExecutor(job.scene, mi, choice.variant)
+    setup = WorkerSetup(str(job.scene_path.resolve()), job.preprocessor, choice.variant, choice.llvm_path,
+                        spec.threads, scene=job.scene)
+    if isinstance(spec, DaskCluster):
+        from .dask_executor import DaskExecutor
+
+        executor = DaskExecutor(setup, address=spec.address, local_workers=spec.local_workers,
+                                shared_output=spec.shared_output, recycle_after=spec.recycle.after_frames,
+                                recycle_growth=spec.recycle.growth_bytes, frame_timeout=spec.frame_timeout,
+                                retries=job.retries)
+        emit("executor", {"kind": "dask", "where": spec.address or f"local:{spec.local_workers}",
+                          "dashboard": executor.dashboard_link})
+        return executor
+    from .frames import frame_filename
+    from .local import LocalExecutor, default_workers
+
+    count = spec.workers or default_workers(spec.threads)
+    executor = LocalExecutor(setup, min(count, len(job.frames)), recycle_after=spec.recycle.after_frames,
+                             recycle_growth=spec.recycle.growth_bytes, frame_timeout=spec.frame_timeout)
+    # Frames already recorded as done probably need no worker at all.
+    unrecorded = sum(1 for f in job.frames
+                     if getattr(manifest.frames.get(frame_filename(f)), "status", None) != "done")
+    executor.prestart(count if job.force else min(count, unrecorded))
+    return executor
+
+
+def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executor, pose_cache: dict,  # noqa: ANN001
+                   emit: EventSink) -> FarmReport:
+    from bsdl.pose import pose
+    from renderfarm.scene.translate import fallback_warnings
+    from renderfarm.versions import versions
+
+    from .messages import FrameTask
+    from .runner import frame_fingerprints, run
+
+    settings = job.settings
+    run_fp = {"variant": choice.variant, "motion_blur": job.motion_blur,
+              "shutter": job.shutter if job.motion_blur > 1 else None, "versions": versions()}
+    fingerprints = frame_fingerprints(job.scene, list(job.frames), settings, choice.variant, job.base_seed, run_fp,
+                                      pose_cache)
+    for warning in fallback_warnings(pose(job.scene, job.frames[0], compat=settings.compat, cache=pose_cache)):
+        emit("warning", {"message": warning, "source": "materials"})
+    if settings.denoise:
+        # Checked while the workers start up (the import loads OIDN, ~0.1 s), before any frame
+        # is handed out.
+        from renderfarm.frame.denoise import check_available
+
+        check_available()
+    out_abs = str(job.out.resolve())
+
+    def task(f: float) -> FrameTask:
+        return FrameTask(f, out_abs, settings, job.motion_blur, job.shutter, job.base_seed)
+
+    return run(list(job.frames), fingerprints, manifest, executor, task, force=job.force, retries=job.retries,
+               on_event=emit)
+
+
+def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None, *,
+                   done: list[tuple[float, Path]] | None = None) -> MovieReport:
+    """The movie of the finished frames of the output folder `out` (by default every frame its
+    manifest records as done), written beside it as <out>.<format> unless `path` is given."""
+    from renderfarm.io.movie import assemble
+
+    settings = settings or MovieSettings()
+    if done is None:
+        done = Manifest(out).done_frames()
+        if not done:
+            raise RenderError(f"{out}: no finished frames in its manifest")
+    movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
+    return assemble(done, movie, settings)
+
