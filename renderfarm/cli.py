@@ -101,9 +101,9 @@ def main() -> None:
 
 
 _scene_options = _options([
-    click.option("--strict", is_flag=True, help="Treat warnings as errors."),
     click.option("--preprocessor", type=click.Choice(["auto", "cpp", "pcpp"]), default="auto",
                  show_default=True, help="C preprocessor: GNU cpp (as the original) or pcpp."),
+    click.option("--strict", is_flag=True, help="Treat warnings as errors."),
 ])
 
 
