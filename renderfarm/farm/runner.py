@@ -96,6 +96,8 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
         while scanning or pending:
             if scanning:
                 scanning = scan_slice()
+                if not (scanning or pending):
+                    break  # the last frames were current or finished at once: nothing to wait for
             try:  # wakes as soon as a frame finishes; otherwise ticks the progress display
                 done_now = [finished.get(timeout=0.05) if not scanning else finished.get_nowait()]
             except queue.Empty:
