@@ -902,8 +902,10 @@ def _lights_json(lights: tuple[PosedLight, ...]) -> list[dict[str, Any]]:
 
 def to_json(posed: PosedScene) -> dict[str, Any]:
     """The `render-anim pose --json` object for one frame."""
+    # A nullobject has no box (the original's is null too).
     shapes = [{"type": s.type, "path": s.path, "params": shape_params(s.node), "to_world": _mat(s.to_world),
-               "bbox": {"min": lo.tolist(), "max": hi.tolist()}, "material": material_record(s.material)}
+               "bbox": None if isinstance(s.node, n.NullObject) else {"min": lo.tolist(), "max": hi.tolist()},
+               "material": material_record(s.material)}
               for s in posed.shapes for lo, hi in (s.bbox,)]  # one box transform per shape
     out = {"frame": posed.frame, "camera": _camera_json(posed.camera), "lights": _lights_json(posed.lights),
            "shapes": shapes}

@@ -93,12 +93,11 @@ def traverse(objects: tuple[n.Object, ...], strategy: Strategy) -> list[Record]:
         here = f"{path}/{node.keyword}" if path else node.keyword
         if node.materials:
             material = (node.materials, strategy.item(chain))
-        if isinstance(node, n.Primitive):
-            if not isinstance(node, n.NullObject):
-                records.append(("shape", node, here, strategy.item(chain), material))
-                shapes += 1
-                if shapes > MAX_SHAPES:
-                    raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", node.loc)
+        if isinstance(node, n.Primitive):  # a nullobject too: the original lists it (it draws nothing)
+            records.append(("shape", node, here, strategy.item(chain), material))
+            shapes += 1
+            if shapes > MAX_SHAPES:
+                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", node.loc)
             continue
         if isinstance(node, n.Camera):
             if not camera_found and node.on:

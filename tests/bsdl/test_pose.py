@@ -737,7 +737,8 @@ def test_animated_corpus_scene_poses_at_every_frame(path: Path) -> None:
             posed = pose(scene, f, compat=compat, cache=cache)
             for s in posed.shapes:
                 assert np.all(np.isfinite(s.to_world)), (f, s.path)
-                assert np.all(np.isfinite(s.bbox_min)) and np.all(np.isfinite(s.bbox_max)), (f, s.path)
+                if s.type != "nullobject":  # listed, as the original lists it, with no box
+                    assert np.all(np.isfinite(s.bbox_min)) and np.all(np.isfinite(s.bbox_max)), (f, s.path)
             if posed.camera is not None:
                 assert np.all(np.isfinite(posed.camera.to_world)), f
             for light in posed.lights:
