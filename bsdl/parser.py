@@ -1,4 +1,5 @@
-"""parse(path) -> Scene: preprocess, lex, LALR-parse and build in one pass.
+"""parse(path) -> Scene: preprocess, lex, LALR-parse and build in one pass (or, where nothing
+it depends on changed, the scene from the persistent cache, bsdl.cache).
 
 The parser owns loading other files: `#include` goes through the preprocessor, and a `file`
 proxy's scene is parsed here too, through the loader handed to the builder at reset, with the
@@ -11,15 +12,20 @@ import itertools
 import os
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from lark import Lark
-from lark.exceptions import UnexpectedInput
-
-from .builder import SceneBuilder, SymbolTable
+from . import cache as scene_cache
 from .errors import BSDLError, BSDLNameError, BSDLSyntaxError, Diagnostics, Loc
-from .lexer import BSDLLexer, SourceMap, Token, tokenize
 from .nodes import Object, Scene
-from .preprocess import preprocess
+from .preprocess import PreprocessedSource, preprocess
+
+# lark, the lexer and the builder are imported where a parse needs them, not here: a scene
+# found in the cache is returned without them (they are most of `import bsdl`'s 0.2 s).
+if TYPE_CHECKING:
+    from lark import Lark
+
+    from .builder import SceneBuilder, SymbolTable
+    from .lexer import SourceMap, Token
 
 GRAMMAR = Path(__file__).with_name("grammar.lark")
 
@@ -96,6 +102,8 @@ class _LALRDriver:
         return result
 
     def parse(self, tokens):  # noqa: ANN001, ANN201 - lark tokens in, the start rule's value out
+        from .lexer import Token
+
         states = self.states
         state_stack = [self.start]
         value_stack: list = []
@@ -132,6 +140,11 @@ class _ParserPool:
         self.local = threading.local()
 
     def get(self, depth: int) -> tuple[_LALRDriver, SceneBuilder]:
+        from lark import Lark
+
+        from .builder import SceneBuilder
+        from .lexer import BSDLLexer
+
         pool = getattr(self.local, "pool", None)
         if pool is None:
             pool = self.local.pool = []
@@ -146,35 +159,69 @@ class _ParserPool:
 _POOL = _ParserPool()
 
 
-def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: str = "auto") -> Scene:
+def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: str = "auto",
+          cache: bool | None = None) -> Scene:
     """Parse a BSDL 3D scene file into an immutable Scene (raises BSDLError on fatal problems;
-    recoverable ones are in `Scene.warnings`, or raised when `strict`)."""
+    recoverable ones are in `Scene.warnings`, or raised when `strict`).
+
+    `cache`: reuse the scene from the persistent cache (bsdl.cache) when nothing it depends on
+    changed; None means on unless RENDER_ANIM_NO_CACHE=1, False never touches the cache folder."""
     diagnostics = Diagnostics(strict=strict)
     scene_file = os.fspath(path)
-    table = SymbolTable()
+    store = scene_cache.open_cache(cache)
     try:
-        objects, builder, size, engine = _parse_file(scene_file, table, diagnostics, (), preprocessor)
+        # Preprocessed once: the text is part of the cache key and, on a miss, what is parsed.
+        source = preprocess(scene_file, diagnostics, preprocessor)
+        key = None
+        if store is not None:
+            key = store.key(scene_file, source, strict=strict, preprocessor=preprocessor)
+            cached = store.load(key) if key is not None else None
+            if cached is not None:
+                return cached
+        from .builder import SymbolTable
+
+        units: list[scene_cache.ParsedUnit] = []
+        objects, builder, size, engine = _parse_file(scene_file, SymbolTable(), diagnostics, (), preprocessor,
+                                                     source=source, record=units)
     except BSDLError as err:
         err.warnings = tuple(diagnostics.warnings)  # what was reported before the fatal problem
         raise
-    return Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size)
+    scene = model(Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size))
+    if store is not None and key is not None:
+        store.save(key, scene, units)
+    return scene
+
+
+def model(scene: Scene) -> Scene:
+    """The frame-independent modelling steps after the parse (the building system's expansion),
+    done once per scene; a scene without such constructs comes back as the same object."""
+    return scene
 
 
 def _parse_proxy(path: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...], *,
-                 engine: str) -> list[Object]:
+                 engine: str, record: list[scene_cache.ParsedUnit] | None = None) -> list[Object]:
     """The builder's FileLoader: parse a `file` proxy's scene into the including file's name table
     (as in the original), with its diagnostics and the preprocessor the caller chose."""
-    objects, _, _, _ = _parse_file(path, table, diagnostics, proxy_stack, engine)
+    objects, _, _, _ = _parse_file(path, table, diagnostics, proxy_stack, engine, record=record)
     return objects
 
 
 def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...],
-                engine: str) -> tuple[list[Object], SceneBuilder, int, str]:
-    source = preprocess(scene_file, diagnostics, engine)
+                engine: str, *, source: PreprocessedSource | None = None,
+                record: list[scene_cache.ParsedUnit] | None = None) -> tuple[list[Object], SceneBuilder, int, str]:
+    """Parse one file (preprocessing it unless `source` is given); `record` collects what each
+    parsed file read, for the cache's dependency check."""
+    from lark.exceptions import UnexpectedInput
+
+    from .lexer import SourceMap, tokenize
+
+    if source is None:
+        source = preprocess(scene_file, diagnostics, engine)
     source_map = SourceMap(scene_file)
     source_map.text = source.text
     parser, builder = _POOL.get(len(proxy_stack))
-    builder.reset(source_map, diagnostics, scene_file, table, proxy_stack, functools.partial(_parse_proxy, engine=engine))
+    loader = functools.partial(_parse_proxy, engine=engine, record=record)
+    builder.reset(source_map, diagnostics, scene_file, table, proxy_stack, loader)
     try:
         objects = parser.parse(tokenize(source.text, source_map, diagnostics))
     except (UnexpectedToken, UnexpectedInput) as exc:
@@ -189,6 +236,8 @@ def _parse_file(scene_file: str, table: SymbolTable, diagnostics: Diagnostics, p
             first,
             hint="render the scene that includes it, or add 'using 3D;' at the top",
         )
+    if record is not None:
+        record.append(scene_cache.ParsedUnit(scene_file, source.text, tuple(source_map.files)))
     return objects, builder, len(source.text), source.engine
 
 

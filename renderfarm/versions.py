@@ -1,26 +1,10 @@
 """The versions that determine a frame's pixels (recorded in fingerprints, EXR headers and goldens)."""
 
 import functools
-import os
-import sys
+
+from bsdl.cache import dist_info_version as _dist_info_version
 
 __version__ = "0.1.0"
-
-
-def _dist_info_version(package: str) -> str | None:
-    """The version in an installed wheel's `<name>-<version>.dist-info` folder name (PEP 427):
-    what importlib.metadata would read, without its import and METADATA parsing (25-40 ms,
-    paid before the farm's workers start)."""
-    prefix = package.replace("-", "_").lower() + "-"
-    for entry in sys.path:
-        try:
-            names = os.listdir(entry or ".")
-        except OSError:
-            continue
-        for name in names:
-            if name.endswith(".dist-info") and name.lower().startswith(prefix):
-                return name[len(prefix):-len(".dist-info")]
-    return None
 
 
 @functools.cache  # installed versions do not change while a process runs

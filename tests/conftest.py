@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -18,6 +19,11 @@ from renderfarm.scene.backend import prefer_compatible_llvm  # noqa: E402
 
 # Tests import mitsuba in-process (materials, renders): drjit must not find Debian's libLLVM 15.
 prefer_compatible_llvm()
+
+# Every test parses afresh and the user's cache folder stays untouched, also in the CLI
+# subprocesses the tests start (tests/bsdl/test_cache.py turns the scene cache on in folders
+# of its own).
+os.environ["RENDER_ANIM_NO_CACHE"] = "1"
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
 

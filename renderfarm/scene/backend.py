@@ -89,9 +89,9 @@ def llvm_candidates() -> list[LLVMCandidate]:
 
 
 def _cache_file() -> Path:
-    base = os.environ.get("RENDER_ANIM_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "render-anim")
-    return Path(base) / "backend-probes.json"
+    from bsdl.cache import user_cache_dir
+
+    return user_cache_dir() / "backend-probes.json"
 
 
 def probe(kind: str, llvm_path: str | None = None, *, use_cache: bool = True) -> tuple[bool, str]:
