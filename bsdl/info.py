@@ -69,35 +69,50 @@ class _Counts:
 
 
 def count_objects(roots: tuple[n.Object, ...]) -> _Counts:
-    """Counts per primitive and material keyword, with every use of a definition counted
-    (memoised per shared node, so definitions used exponentially often stay cheap)."""
-    memo: dict[int, _Counts] = {}
-    # Post-order over the DAG without recursion.
-    stack: list[tuple[n.Object, bool]] = [(r, False) for r in roots]
+    """Counts per primitive and material keyword, with every use of a definition counted.
+
+    A definition used inside definitions can be used exponentially often, so uses are counted,
+    not visited: one pass collects the graph's nodes and how many edges enter each, a second
+    (Kahn's order: a node after every node that uses it) adds each node's uses to its children's.
+    Linear in the nodes, with plain integers (a Counter per node cost 0.19 s on Bern)."""
+    nodes: dict[int, n.Object] = {}
+    entering: dict[int, int] = {}
+    stack = list(roots)
     while stack:
-        node, done = stack.pop()
-        if id(node) in memo:
+        node = stack.pop()
+        if id(node) in nodes:
             continue
-        if not done:
-            stack.append((node, True))
-            stack.extend((c, False) for c in node.children if id(c) not in memo)
-            continue
-        counts = _Counts()
-        if isinstance(node, n.Primitive):
-            counts.primitives[node.keyword] += 1
-        elif isinstance(node, n.BuildingPart):
-            counts.primitives[node.keyword] += 1
-        for m in node.materials:
-            _material_kinds(m, counts.materials)
+        nodes[id(node)] = node
         for child in node.children:
-            sub = memo[id(child)]
-            counts.primitives.update(sub.primitives)
-            counts.materials.update(sub.materials)
-        memo[id(node)] = counts
-    total = _Counts()
+            entering[id(child)] = entering.get(id(child), 0) + 1
+            if id(child) not in nodes:
+                stack.append(child)
+    uses: dict[int, int] = {}
     for r in roots:
-        total.primitives.update(memo[id(r)].primitives)
-        total.materials.update(memo[id(r)].materials)
+        uses[id(r)] = uses.get(id(r), 0) + 1
+    ready = [node for key, node in nodes.items() if not entering.get(key)]
+    total = _Counts()
+    kinds_of: dict[int, Counter] = {}  # per material object: its kinds (materials are shared too)
+    while ready:
+        node = ready.pop()
+        count = uses.get(id(node), 0)
+        if isinstance(node, (n.Primitive, n.BuildingPart)):
+            total.primitives[node.keyword] += count
+        for m in node.materials:
+            kinds = kinds_of.get(id(m))
+            if kinds is None:
+                kinds = kinds_of[id(m)] = Counter()
+                _material_kinds(m, kinds)
+            for kind, k in kinds.items():
+                total.materials[kind] += k * count
+        for child in node.children:
+            key = id(child)
+            uses[key] = uses.get(key, 0) + count
+            entering[key] -= 1
+            if not entering[key]:
+                ready.append(child)
+    total.primitives = Counter({k: v for k, v in total.primitives.items() if v})
+    total.materials = Counter({k: v for k, v in total.materials.items() if v})
     return total
 
 
