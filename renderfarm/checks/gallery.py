@@ -23,7 +23,7 @@ from renderfarm.io.tonemap import to_srgb8, write_png
 from renderfarm.scene import backend
 from renderfarm.scene.translate import RenderSettings
 
-DEFAULT_CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
+DEFAULT_CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"  # beside the checkout
 
 
 def _scenes(args: list[str]) -> list[Path]:

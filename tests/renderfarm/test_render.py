@@ -4,6 +4,7 @@ and silhouettes land where BOOGA's camera model puts the posed shapes."""
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -102,9 +103,11 @@ def _project(cam, width: int, height: int, point: np.ndarray) -> tuple[float, fl
     depth = float(d @ n)
     if depth <= 1e-9:
         return None
-    h, vfov = cam.fov_deg
+    h, _ = cam.fov_deg
     du = 2 * math.tan(math.radians(h) / 2) / width
-    dv = 2 * math.tan(math.radians(vfov) / 2) / height
+    # These renders give the resolution, for which the vertical fov is derived for square pixels
+    # (translate._sensor) even where the camera names two angles.
+    dv = du
     if cam.type == "orthographic":
         x = float(d @ u) / du + width / 2
         y = float(d @ v) / dv + height / 2
@@ -118,6 +121,8 @@ def _projected_box(posed, width: int, height: int):
     xs, ys = [], []
     for shape in posed.shapes:
         lo, hi = shape.bbox
+        if not np.all(np.isfinite(lo)):
+            continue  # a nullobject: nothing to see
         for corner in np.array(np.meshgrid(*zip(lo, hi))).T.reshape(-1, 3):
             p = _project(posed.camera, width, height, corner)
             if p is None:
@@ -334,3 +339,58 @@ sphere (.6, [.3, 0, .2]) {{ matte {{ diffuse [1,1,1]; }} }}
 
     dx, drow = centroid("booga") - centroid(None)
     assert dx == pytest.approx(shift, abs=0.05) and drow == pytest.approx(-shift, abs=0.05)  # right, up
+
+
+def _projected_area(cam, shape) -> float:  # noqa: ANN001 - a PosedCamera and a PosedShape
+    """Pixels covered by a flat shape's projected outline (shoelace; holes ignored)."""
+    world = [shape.to_world @ np.array([*v, 1.0]) for v in shape.node.vertices]
+    points = [_project(cam, SIZE, SIZE, w[:3]) for w in world]
+    if any(p is None for p in points):
+        return math.inf
+    xs, ys = np.array([p[0] for p in points]), np.array([p[1] for p in points])
+    return abs(float(xs @ np.roll(ys, -1) - ys @ np.roll(xs, -1))) / 2
+
+
+def _building_scenes() -> list:
+    """The corpus scenes with a camera that use the building system (the city of Bern is a large
+    input: integration)."""
+    return [pytest.param(p, id=str(p.relative_to(CORPUS)),
+                         marks=[pytest.mark.integration] if p.stat().st_size > 256 * 1024 else [])
+            for p in SCENES if re.search(r"\bbuilding\b", p.read_text(errors="replace"))]
+
+
+@pytest.mark.skipif(not SCENES, reason="corpus not available")
+@pytest.mark.parametrize("path", _building_scenes())
+def test_every_building_scene_draws_its_buildings(mi, path: Path, tmp_path: Path) -> None:
+    """Frame 0 of each building scene covers what its camera sees of the buildings: every
+    generated shape whose projected box lies in the picture, in front of the eye and at least
+    3x3 pixels large (a polygon or triangle: whose projected outline covers 4 pixels or more,
+    so that a sliver seen edge-on, which no sample need hit, does not count) has a covered
+    pixel (alpha > 0) inside that box; none is left out."""
+    scene, _, image, _ = _render(mi, path, 0.0, tmp_path, spp=4, size=SIZE)
+    posed = pose(scene, 0.0)
+    covered = image[..., 3] > 0.05
+    seen = missing = 0
+    for shape in posed.shapes:
+        lo, hi = shape.bbox
+        if "building" not in shape.path or not np.all(np.isfinite(lo)):
+            continue
+        corners = [_project(posed.camera, SIZE, SIZE, c) for c in np.array(np.meshgrid(*zip(lo, hi))).T.reshape(-1, 3)]
+        if any(c is None for c in corners):
+            continue  # reaches behind the eye
+        xs, ys = [c[0] for c in corners], [c[1] for c in corners]
+        x0, x1, y0, y1 = math.floor(min(xs)), math.ceil(max(xs)), math.floor(min(ys)), math.ceil(max(ys))
+        if x0 < 0 or y0 < 0 or x1 > SIZE or y1 > SIZE or x1 - x0 < 3 or y1 - y0 < 3:
+            continue
+        if shape.type in ("polygon", "triangle") and _projected_area(posed.camera, shape) < 4:
+            continue
+        seen += 1
+        missing += not covered[y0:y1, x0:x1].any()
+    assert seen > 0, "no building shape in view: the scene's buildings were not generated"
+    assert missing == 0, f"{missing} of {seen} building shapes in view are not drawn"
+
+
+def test_the_gallery_renders_the_corpus_beside_the_checkout() -> None:
+    from renderfarm.checks.gallery import DEFAULT_CORPUS
+
+    assert DEFAULT_CORPUS.resolve() == CORPUS.resolve()
