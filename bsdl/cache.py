@@ -247,10 +247,11 @@ def open_cache(enabled: bool | None = None) -> SceneCache | None:
 
 @functools.cache  # the package's files do not change under a running parse that matters
 def code_fingerprint() -> str:
-    """A digest of this package's files (names, sizes, mtimes) and the distribution's version:
-    a developer editing the parser must not get scenes parsed by the old code."""
+    """A digest of this package's files (names, sizes, mtimes), the distribution's version and
+    that of Triangle (the building system's triangles come from it): a developer editing the
+    parser must not get scenes parsed by the old code."""
     root = Path(__file__).resolve().parent
-    digest = hashlib.sha256(_distribution_version().encode())
+    digest = hashlib.sha256(f"{_distribution_version()}\0triangle {dist_info_version('triangle')}".encode())
     for folder, dirs, files in os.walk(root):
         dirs[:] = sorted(d for d in dirs if d != "__pycache__")
         for name in sorted(files):

@@ -66,6 +66,8 @@ def _material_kinds(material: n.Material, counts: Counter) -> None:
 class _Counts:
     primitives: Counter = field(default_factory=Counter)
     materials: Counter = field(default_factory=Counter)
+    buildings: int = 0  # expanded buildings (the building system's `building`), every use counted
+    in_buildings: Counter = field(default_factory=Counter)  # the primitives they expanded into
 
 
 def count_objects(roots: tuple[n.Object, ...]) -> _Counts:
@@ -91,13 +93,20 @@ def count_objects(roots: tuple[n.Object, ...]) -> _Counts:
     for r in roots:
         uses[id(r)] = uses.get(id(r), 0) + 1
     ready = [node for key, node in nodes.items() if not entering.get(key)]
+    inside: dict[int, int] = {}  # of a node's uses, those inside an expanded building
     total = _Counts()
     kinds_of: dict[int, Counter] = {}  # per material object: its kinds (materials are shared too)
     while ready:
         node = ready.pop()
         count = uses.get(id(node), 0)
+        within = inside.get(id(node), 0)
+        if node.keyword == "building" and not isinstance(node, n.BuildingPart):  # bsdl.building's output
+            total.buildings += count
+            within = count
         if isinstance(node, (n.Primitive, n.BuildingPart)):
             total.primitives[node.keyword] += count
+            if within:
+                total.in_buildings[node.keyword] += within
         for m in node.materials:
             kinds = kinds_of.get(id(m))
             if kinds is None:
@@ -108,11 +117,14 @@ def count_objects(roots: tuple[n.Object, ...]) -> _Counts:
         for child in node.children:
             key = id(child)
             uses[key] = uses.get(key, 0) + count
+            if within:
+                inside[key] = inside.get(key, 0) + within
             entering[key] -= 1
             if not entering[key]:
                 ready.append(child)
     total.primitives = Counter({k: v for k, v in total.primitives.items() if v})
     total.materials = Counter({k: v for k, v in total.materials.items() if v})
+    total.in_buildings = Counter({k: v for k, v in total.in_buildings.items() if v})
     return total
 
 
@@ -201,9 +213,7 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
                              "window": [_json_float(x) for x in window[:2]], "repeats_forever": window[2] is not None}
                             for a in node.actions for window in (action_window(a),)],
             })
-        if isinstance(node, n.BuildingPart):
-            unsupported["building system (parsed; no geometry yet)"] += 1
-        elif isinstance(node, (n.UrlProxy,)):
+        if isinstance(node, (n.UrlProxy,)):
             unsupported["url proxies (not fetched)"] += 1
         for m in node.materials:
             if isinstance(m, n.Shader):
@@ -217,6 +227,7 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
         "camera": camera,
         "lights": lights,
         "primitives": dict(sorted(counts.primitives.items())),
+        "buildings": {"count": counts.buildings, "expanded_into": dict(sorted(counts.in_buildings.items()))},
         "materials": dict(sorted(counts.materials.items())),
         "animations": animations,
         "frame_window": None if window is None else [window[0], window[1]],

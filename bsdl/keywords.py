@@ -208,7 +208,7 @@ _kw("facetunnel", "building", "object",
 _kw("facearbour", "building", "object", _sig("2:from 2:to R:columns"),
     _attrs(*_B_FACE, _attr("columndepth", "R:depth"), _attr("arbourdepth", "R:depth")), OBJECT_CHILDREN | {"attr"})
 _kw("faceitem", "building", "object", _sig("2:from 2:to R:columns R:rows"),
-    _attrs(_attr("displacement", "2:offset"), _attr("hole", "2:vertex+", repeatable=True), *_B_WALL,
+    _attrs(_attr("displacement", "2:offset"), _attr("hole", "2:vertex*", repeatable=True), *_B_WALL,
            *(_attr(n) for n in ("leftcolumn", "rightcolumn", "bothcolumn", "insidecolumn",
                                 "bottomrow", "toprow", "bothrow", "insiderow"))),
     OBJECT_CHILDREN | {"attr", "object"}, 1)

@@ -160,15 +160,17 @@ _POOL = _ParserPool()
 
 
 def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: str = "auto",
-          cache: bool | None = None) -> Scene:
+          cache: bool | None = None, expand: bool = True) -> Scene:
     """Parse a BSDL 3D scene file into an immutable Scene (raises BSDLError on fatal problems;
     recoverable ones are in `Scene.warnings`, or raised when `strict`).
 
     `cache`: reuse the scene from the persistent cache (bsdl.cache) when nothing it depends on
-    changed; None means on unless RENDER_ANIM_NO_CACHE=1, False never touches the cache folder."""
+    changed; None means on unless RENDER_ANIM_NO_CACHE=1, False never touches the cache folder.
+    `expand=False` stops after the language: the building system's parts stay BuildingPart
+    nodes (for tests and tools of the language itself; such scenes are not cached)."""
     diagnostics = Diagnostics(strict=strict)
     scene_file = os.fspath(path)
-    store = scene_cache.open_cache(cache)
+    store = scene_cache.open_cache(cache) if expand else None
     try:
         # Preprocessed once: the text is part of the cache key and, on a miss, what is parsed.
         source = preprocess(scene_file, diagnostics, preprocessor)
@@ -186,16 +188,25 @@ def parse(path: str | os.PathLike[str], *, strict: bool = False, preprocessor: s
     except BSDLError as err:
         err.warnings = tuple(diagnostics.warnings)  # what was reported before the fatal problem
         raise
-    scene = model(Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size))
+    scene = Scene(scene_file, tuple(objects), tuple(diagnostics.warnings), tuple(builder.includes), engine, size)
+    if not expand:
+        return scene
+    try:
+        scene = model(scene, strict=strict)
+    except BSDLError as err:
+        err.warnings = tuple(diagnostics.warnings)
+        raise
     if store is not None and key is not None:
         store.save(key, scene, units)
     return scene
 
 
-def model(scene: Scene) -> Scene:
+def model(scene: Scene, *, strict: bool = False) -> Scene:
     """The frame-independent modelling steps after the parse (the building system's expansion),
     done once per scene; a scene without such constructs comes back as the same object."""
-    return scene
+    from .building import expand_buildings
+
+    return expand_buildings(scene, strict=strict)
 
 
 def _parse_proxy(path: str, table: SymbolTable, diagnostics: Diagnostics, proxy_stack: tuple[str, ...], *,

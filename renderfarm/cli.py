@@ -145,6 +145,9 @@ def format_summary(s: dict) -> str:
     prims = ", ".join(f"{k} {v}" for k, v in s["primitives"].items()) or "none"
     mats = ", ".join(f"{k} {v}" for k, v in s["materials"].items()) or "none"
     out.append(f"primitives  {prims}")
+    if s["buildings"]["count"]:
+        parts = ", ".join(f"{k} {v}" for k, v in s["buildings"]["expanded_into"].items()) or "nothing"
+        out.append(f"buildings   {s['buildings']['count']}, expanded into {parts}")
     out.append(f"materials   {mats}")
     if s["animations"]:
         out.append(f"animations  {len(s['animations'])}")

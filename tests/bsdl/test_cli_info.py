@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+import bsdl
 from renderfarm.cli import main
 
 CORPUS = Path(__file__).resolve().parents[3] / "shared" / "corpus"
@@ -163,3 +164,17 @@ def test_console_script_exit_status(write_scene, corpus_scene: Path) -> None:
     assert f"{bad}:2:21: syntax error" in failed.stderr
     assert "    sphere(1, [0,0,0]) {}\n" + " " * 24 + "^" in failed.stderr
     assert "Traceback" not in failed.stderr
+
+
+def test_info_counts_buildings_and_what_they_expanded_into() -> None:
+    """The building system's `building`s are counted with the primitives they became (the
+    original's counts for city/building_example: 19 buildings, 1292 primitives besides lights)."""
+    from bsdl.info import summarize
+
+    path = Path(__file__).resolve().parents[3] / "shared" / "corpus" / "city" / "building_example.bsdl3"
+    if not path.exists():
+        pytest.skip("no corpus")
+    summary = summarize(bsdl.parse(path))
+    assert summary["buildings"]["count"] == 19
+    assert sum(summary["buildings"]["expanded_into"].values()) == 1290  # 2 of its boxes stand outside
+    assert summary["unsupported"] == {}

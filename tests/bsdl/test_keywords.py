@@ -16,6 +16,17 @@ from bsdl.keywords import KEYWORDS
 ORIGIN = "[0,0,0]"
 
 
+@pytest.fixture
+def parse_scene(write_scene):  # noqa: ANN001, ANN201 - conftest's fixture, for the language alone
+    """parse_scene(text, name=..., **options) -> Scene, stopping after the language: building
+    parts stay BuildingPart nodes (their expansion is tested in test_building_*.py)."""
+
+    def parse(text: str, name: str = "scene.bsdl3", **options: object) -> bsdl.Scene:
+        return bsdl.parse(write_scene(text, name), expand=False, **options)
+
+    return parse
+
+
 def apply(m: n.Mat4, p: tuple[float, float, float]) -> tuple[float, ...]:
     """A node transform (row-major 4x4, column-vector convention) applied to a point."""
     v = (*p, 1.0)

@@ -94,7 +94,8 @@ def test_animated_scene_renders_at_a_few_frames(mi, path: Path, tmp_path: Path) 
         assert np.all(np.isfinite(image))
 
 
-def _project(cam, width: int, height: int, point: np.ndarray) -> tuple[float, float] | None:
+def _project(cam, width: int, height: int, point: np.ndarray,  # noqa: ANN001 - a PosedCamera
+             resolution_given: bool = True) -> tuple[float, float] | None:
     """Pixel (column, row from the top) of a world point in BOOGA's camera model (reference 8):
     n forward, v up, u = n x v right; horizontal fov h, vertical from the pixel aspect."""
     m = cam.to_world
@@ -103,11 +104,11 @@ def _project(cam, width: int, height: int, point: np.ndarray) -> tuple[float, fl
     depth = float(d @ n)
     if depth <= 1e-9:
         return None
-    h, _ = cam.fov_deg
+    h, vfov = cam.fov_deg
     du = 2 * math.tan(math.radians(h) / 2) / width
-    # These renders give the resolution, for which the vertical fov is derived for square pixels
-    # (translate._sensor) even where the camera names two angles.
-    dv = du
+    # A render given a resolution derives the vertical fov for square pixels (translate._sensor),
+    # even where the camera names two angles; at the camera's own resolution they apply.
+    dv = du if resolution_given else 2 * math.tan(math.radians(vfov) / 2) / height
     if cam.type == "orthographic":
         x = float(d @ u) / du + width / 2
         y = float(d @ v) / dv + height / 2
@@ -276,7 +277,7 @@ sphere (.4, [1, 0, .6]) { matte { diffuse [1,1,1]; } }
     rows, cols = np.nonzero(image[..., 3] > 0.5)
     posed = pose(scene, 0.0)
     assert posed.camera.fov_deg == (40.0, 20.0)
-    expect = _project(posed.camera, 40, 40, np.array([1.0, 0.0, 0.6]))
+    expect = _project(posed.camera, 40, 40, np.array([1.0, 0.0, 0.6]), resolution_given=False)
     assert abs(cols.mean() + 0.5 - expect[0]) < 1.0 and abs(rows.mean() + 0.5 - expect[1]) < 1.0
     height, width = rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
     assert height > 1.5 * width  # tan(20)/tan(10) ~ 2x taller than wide
