@@ -165,7 +165,13 @@ def remove_collinear(P: Sequence[Vec]) -> Loop:
     i = 0
     while i < len(out) and len(out) > 0:
         n = len(out)
-        if area3(out[(i - 1) % n], out[i], out[(i + 1) % n]) <= EPS2:
+        a, b, c = out[(i - 1) % n], out[i], out[(i + 1) % n]
+        bx, by, bz = b[0], b[1], b[2]
+        # area3(a, b, c) inlined (the same operations): every roof face passes through here.
+        ux, uy, uz = c[0] - bx, c[1] - by, c[2] - bz
+        vx, vy, vz = a[0] - bx, a[1] - by, a[2] - bz
+        x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        if math.sqrt(x * x + y * y + z * z) / 2 <= EPS2:
             del out[i]
             i = 0
             continue
@@ -252,12 +258,15 @@ def point_in_polygon(p: Sequence[float], P: Sequence[Sequence[float]]) -> int:
     """Geometry2D::pointInPolygon (x, y only): OUTSIDE, INSIDE or ON_BOUND."""
     result = OUTSIDE
     n = len(P)
+    px, py = p[0], p[1]
     for i in range(n):
         a, b = P[i], P[(i + 1) % n]
-        A = area2(a, b, p)
-        if (b[1] < p[1] <= a[1] and A > 0) or (a[1] < p[1] <= b[1] and A < 0):
+        ay, by = a[1], b[1]
+        # area2(a, b, p) inlined (the same operations): roofplane tests every face this way.
+        A = ((b[0] - a[0]) * (py - by) - (by - ay) * (px - b[0])) / 2
+        if (by < py <= ay and A > 0) or (ay < py <= by and A < 0):
             result = INSIDE if result == OUTSIDE else OUTSIDE
-        elif abs(A) < EPS2 and min(a[1], b[1]) <= p[1] <= max(a[1], b[1]):
+        elif abs(A) < EPS2 and min(ay, by) <= py <= max(ay, by):
             return ON_BOUND
     return result
 
@@ -277,8 +286,13 @@ def polygon_in_polygon(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]
 def _count(points: Sequence[Sequence[float]], loop: Sequence[Sequence[float]]) -> tuple[int | None, int]:
     """(inside, outside) counts of points against a loop; (None, 0) once both are positive."""
     inside = outside = 0
+    # A point above or below all of the loop is OUTSIDE without arithmetic: every edge test of
+    # point_in_polygon is then a false comparison (min/max skip NaN unless it comes first, and
+    # a NaN bound skips nothing).
+    lo = min((q[1] for q in loop), default=math.nan)
+    hi = max((q[1] for q in loop), default=math.nan)
     for p in points:
-        r = point_in_polygon(p, loop)
+        r = OUTSIDE if p[1] < lo or p[1] > hi else point_in_polygon(p, loop)
         if r == OUTSIDE:
             outside += 1
         elif r == INSIDE:

@@ -12,6 +12,7 @@ from .emit import Emitter
 from .geometry import (
     EPS,
     INSIDE,
+    ZERO,
     Loop,
     Vec,
     add,
@@ -24,7 +25,6 @@ from .geometry import (
     mul,
     neg,
     normal,
-    normal3,
     offset,
     polygon_in_polygon,
     remove_collinear,
@@ -108,27 +108,39 @@ def segseg2(p0: Sequence[float], p1: Sequence[float], p2: Sequence[float], p3: S
 # -------------------------------------------------------------------------------- 3D helpers
 
 
-def plane_hit(A: Sequence[Vec], r0: Vec, r: Vec) -> Vec | None:
-    """The point where the segment r0 + t·r (0 ≤ t ≤ 1) meets A's plane, or None."""
-    n = cross(sub(A[2], A[1]), sub(A[0], A[1]))
-    delta = -dot(n, A[1])
-    nr = dot(n, r)
-    if nr == 0:
-        return None
-    t = (-delta - dot(n, r0)) / nr
-    if 0 <= t <= 1:
-        return add(r0, mul(r, t))
-    return None
+class _Poly:
+    """A roof polygon with what `clip` needs of it, computed once per building instead of once
+    per polygon pair: its plane (normal n = (A2 − A1) × (A0 − A1) and d = n · A1) and its edges
+    (start B[k] and vector B[k+1] − B[k], flattened to six floats)."""
+
+    __slots__ = ("pts", "n", "d", "edges")
+
+    def __init__(self, pts: Loop) -> None:
+        self.pts = pts
+        m = len(pts)
+        if m >= 3:
+            n = cross(sub(pts[2], pts[1]), sub(pts[0], pts[1]))
+            self.n, self.d = n, dot(n, pts[1])  # BOOGA's −delta, delta = −n · A1 (negation is exact)
+        # flat (p, r) per edge: unpacked at once in the hot loop instead of indexed
+        self.edges = [(*pts[k], *sub(pts[(k + 1) % m], pts[k])) for k in range(m)]
 
 
-def _edge_segment(A: Sequence[Vec], B: Sequence[Vec]) -> Segment | None:
-    """Where B's edges cross A's plane: the first hit and the first later one that differs."""
+def _edge_segment(A: _Poly, B: _Poly) -> Segment | None:
+    """Where B's edges cross A's plane: the first hit and the first later one that differs.
+    An edge p + t·r hits the plane at t = (d − n · p) / (n · r) if n · r ≠ 0 and 0 ≤ t ≤ 1."""
     start = end = None
-    m = len(B)
-    for k in range(m):
-        hit = plane_hit(A, B[k], sub(B[(k + 1) % m], B[k]))
-        if hit is None:
+    n0, n1, n2 = A.n
+    nd = A.d
+    for px, py, pz, rx, ry, rz in B.edges:
+        # dot/add/mul inlined (the same operations in the same order): this is the innermost
+        # loop of every face's clipping against all other planes.
+        nr = n0 * rx + n1 * ry + n2 * rz
+        if nr == 0:
             continue
+        t = (nd - (n0 * px + n1 * py + n2 * pz)) / nr
+        if not 0 <= t <= 1:
+            continue
+        hit = (px + rx * t, py + ry * t, pz + rz * t)
         if start is None:
             start = hit
         else:
@@ -140,9 +152,9 @@ def _edge_segment(A: Sequence[Vec], B: Sequence[Vec]) -> Segment | None:
     return start, end
 
 
-def clip(A: Sequence[Vec], B: Sequence[Vec]) -> Segment | None:
+def clip(A: _Poly, B: _Poly) -> Segment | None:
     """The intersection segment of two convex planar polygons, or None."""
-    if len(A) < 3 or len(B) < 3:
+    if len(A.pts) < 3 or len(B.pts) < 3:
         return None
     sa = _edge_segment(A, B)
     if sa is None:
@@ -174,22 +186,53 @@ def _dominant(v: Vec) -> int:
     return ax
 
 
+def _normal3(a: Vec, b: Vec, c: Vec) -> tuple[Vec, float]:
+    """normal3(a, b, c) inlined (the same operations) and a stand-in for its length that compares
+    with EPS as the length does: 0 for the zero vector, 1 for a unit vector of a finite normal
+    (its length is 1 within rounding), the length itself where the normal overflowed or is NaN."""
+    ux, uy, uz = c[0] - b[0], c[1] - b[1], c[2] - b[2]
+    vx, vy, vz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    if not (abs(x) >= EPS or abs(y) >= EPS) and abs(z) < EPS:  # veq(v, ZERO), NaN included
+        return ZERO, 0.0
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm < EPS:  # unit()'s zero
+        return ZERO, 0.0
+    s = 1 / norm
+    v = (x * s, y * s, z * s)
+    return v, 1.0 if norm < math.inf else length(v)
+
+
 def segseg3(p0: Vec, p1: Vec, p2: Vec, p3: Vec) -> list[Vec]:
-    """Geometry3D::intersectSegmentSegment, with its case order (and its collinear bug, §10.7)."""
-    ns = [normal3(p0, p1, p2), normal3(p1, p0, p3), normal3(p2, p3, p1), normal3(p3, p2, p0)]
-    d = [length(v) for v in ns]
-    l0, l1 = length(sub(p0, p1)), length(sub(p2, p3))
+    """Geometry3D::intersectSegmentSegment, with its case order (and its collinear bug, §10.7).
+
+    BOOGA first computes the four normals ns = normal3(p0,p1,p2), normal3(p1,p0,p3),
+    normal3(p2,p3,p1), normal3(p3,p2,p0) and d = their lengths; the tests below use d only
+    against EPS and the normals only in whether the non-zero ones all agree. They are pure, so
+    they are computed lazily: most segment pairs of a face do not cross, and their first two
+    normals already point opposite ways."""
+    d01, d23 = sub(p0, p1), sub(p2, p3)
+    l0, l1 = length(d01), length(d23)
     if l0 < EPS and l1 < EPS:
-        return [p0] if veq(sub(p0, p1), sub(p2, p3)) else []
+        return [p0] if veq(d01, d23) else []
     if l0 < EPS:
-        return [p0] if d[2] < EPS else []
+        return [p0] if _normal3(p2, p3, p1)[1] < EPS else []
     if l1 < EPS:
-        return [p2] if d[0] < EPS else []
-    nz = [k for k in range(4) if d[k] >= EPS]
-    for x in range(len(nz)):
-        for y in range(x + 1, len(nz)):
-            if not veq(ns[nz[x]], ns[nz[y]]):
-                return []
+        return [p2] if _normal3(p0, p1, p2)[1] < EPS else []
+    v0, d0 = _normal3(p0, p1, p2)
+    v1, d1 = _normal3(p1, p0, p3)
+    if d0 >= EPS and d1 >= EPS and not veq(v0, v1):
+        return []
+    nz = [v for v, dk in ((v0, d0), (v1, d1)) if dk >= EPS]
+    d = [d0, d1]
+    for a, b, c in ((p2, p3, p1), (p3, p2, p0)):
+        v, dk = _normal3(a, b, c)
+        if dk >= EPS:
+            for w in nz:
+                if not veq(w, v):
+                    return []
+            nz.append(v)
+        d.append(dk)
     z = [dk < EPS for dk in d]
     if not any(z):
         e, g = sub(p1, p0), sub(p3, p2)
@@ -277,17 +320,52 @@ def _choose(s: Segment | None, sb: Segment | None) -> Segment | None:
     return s
 
 
+def _veq2(a: Vec, b: Vec, c: Vec, d: Vec) -> bool:
+    """veq(a, b) or veq(c, d), inlined into one call: the tests of a face's loops over the other
+    planes and over its segment pairs."""
+    if not (abs(a[0] - b[0]) >= EPS or abs(a[1] - b[1]) >= EPS) and abs(a[2] - b[2]) < EPS:
+        return True
+    return not (abs(c[0] - d[0]) >= EPS or abs(c[1] - d[1]) >= EPS) and abs(c[2] - d[2]) < EPS
+
+
 def _split(S: list[Segment], points: list[Vec]) -> None:
+    """Split every segment (e, f) that passes through a point c (c not at either end, and
+    unit(e − c) ≈ unit(c − f)) into (f, c), (e, c), point by point.
+
+    BOOGA restarts its scan of S after every split; the segments before the split are unchanged
+    (so they fail again) and both new ones end at c (|c − c| = 0 fails the first test), so going
+    on after them gives the same list. For the same reason a point's pass changes nothing when
+    the same point has already had one since the last split (the points come from both
+    orders of every segment pair, so about 40% repeat): those are skipped."""
+    sqrt = math.sqrt
+    unchanged_by: set[Vec] = set()  # points already passed since S last changed
     for c in points:
-        changed = True
-        while changed:
-            changed = False
-            for idx, (e, f) in enumerate(S):
-                if length(sub(e, c)) > EPS and length(sub(f, c)) > EPS and veq(unit(sub(e, c)), unit(sub(c, f))):
-                    S[idx] = (e, c)
-                    S.insert(idx, (f, c))
-                    changed = True
-                    break
+        if c in unchanged_by:
+            continue
+        unchanged_by.add(c)
+        cx, cy, cz = c
+        idx = 0
+        while idx < len(S):
+            e, f = S[idx]
+            idx += 1
+            # length(sub(e, c)) > EPS and length(sub(f, c)) > EPS and veq(unit(sub(e, c)),
+            # unit(sub(c, f))), inlined with the same operations (|c − f| = |f − c| exactly):
+            # the innermost loop of the roof's segment graph.
+            ax, ay, az = e[0] - cx, e[1] - cy, e[2] - cz
+            na = sqrt(ax * ax + ay * ay + az * az)
+            if not na > EPS:
+                continue
+            bx, by, bz = cx - f[0], cy - f[1], cz - f[2]
+            nb = sqrt(bx * bx + by * by + bz * bz)
+            if not nb > EPS:
+                continue
+            sa, sb = 1 / na, 1 / nb
+            if abs(ax * sa - bx * sb) >= EPS or abs(ay * sa - by * sb) >= EPS or not abs(az * sa - bz * sb) < EPS:
+                continue
+            S[idx - 1] = (e, c)
+            S.insert(idx - 1, (f, c))
+            idx += 1
+            unchanged_by = {c}
 
 
 def _angle(a: Vec, v: Vec, o: Vec) -> float:
@@ -310,10 +388,12 @@ def _walk(P: Loop, S: list[Segment]) -> Loop:
         v = W[-1]
         a = unit(sub(W[-2], v))
         best = None
+        vx, vy, vz = v
         for idx, (e, f) in enumerate(S):
-            if veq(f, v):
+            # veq(f, v), then veq(e, v), inlined: the walk scans all segments at every step.
+            if not (abs(f[0] - vx) >= EPS or abs(f[1] - vy) >= EPS) and abs(f[2] - vz) < EPS:
                 o = e
-            elif veq(e, v):
+            elif not (abs(e[0] - vx) >= EPS or abs(e[1] - vy) >= EPS) and abs(e[2] - vz) < EPS:
                 o = f
             else:
                 continue
@@ -377,8 +457,11 @@ def roofplane(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
             big.append([a, bb, big_plane.lift(add(b2, inward)), big_plane.lift(add(a2, inward))])
             small.append(_small(a, bb, inner[j], inner[(j + 1) % m], ell, R, _Plane(a, bb, cot)))
     lost = False
+    small_polys = [_Poly(P) for P in small]
+    big_polys = [_Poly(P) for P in big]
+    normals = [normal(P) for P in small]
     for i, P in enumerate(small):
-        face = _face(i, P, small, big)
+        face = _face(i, P, small, small_polys, big_polys, normals)
         if face is not None and area(face) > EPS and \
                 polygon_in_polygon([(p[0], p[1]) for p in face], clip_outline) == INSIDE:
             items.append(em.polygon(face))
@@ -391,27 +474,33 @@ def roofplane(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
     return em.group("list", items)
 
 
-def _face(i: int, P: Loop, small: list[Loop], big: list[Loop]) -> Loop | None:
+def _face(i: int, P: Loop, small: list[Loop], small_polys: list[_Poly], big_polys: list[_Poly],
+          normals: list[Vec]) -> Loop | None:
+    """Face i: P clipped by every other plane (the segments walked into its outline).
+    `small_polys`, `big_polys` and `normals` are the building's polygons' clip data and normals."""
     if len(P) < 3:
         return None
     S: list[Segment] = [(P[1], P[2]), (P[0], P[-1])]
-    nP = normal(P)
+    nP = normals[i]
+    mP = neg(nP)
+    Pi = small_polys[i]
     for j, Q in enumerate(small):
-        if j == i or len(Q) < 2 or veq(Q[0], P[1]) or veq(Q[1], P[0]):
+        if j == i or len(Q) < 2 or _veq2(Q[0], P[1], Q[1], P[0]):
             continue
-        nQ = normal(Q)
-        if veq(nQ, nP) or veq(nQ, neg(nP)):
+        nQ = normals[j]
+        if _veq2(nQ, nP, nQ, mP):
             continue
-        seg = _choose(clip(P, Q), clip(P, big[j]))
+        seg = _choose(clip(Pi, small_polys[j]), clip(Pi, big_polys[j]))
         if seg is not None and not veq(seg[0], seg[1]):
             S.append(seg)
     points: list[Vec] = []
     for p in range(len(S)):
+        sp0, sp1 = S[p]
         for q in range(p + 1, len(S)):
-            sp, sq = S[p], S[q]
-            if any(veq(x, y) for x in sp for y in sq):
+            sq0, sq1 = S[q]
+            if _veq2(sp0, sq0, sp0, sq1) or _veq2(sp1, sq0, sp1, sq1):  # the segments share an end
                 continue
-            points += segseg3(sp[0], sp[1], sq[0], sq[1])
-            points += segseg3(sq[0], sq[1], sp[0], sp[1])
+            points += segseg3(sp0, sp1, sq0, sq1)
+            points += segseg3(sq0, sq1, sp0, sp1)
     _split(S, points)
     return _walk(P, S)
