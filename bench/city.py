@@ -1,7 +1,7 @@
 """The city of Bern (shared/corpus/city/bern.bsdl3: 652 buildings) against the swing: parse and
 building expansion (time and peak memory, in fresh processes, the scene cache off and on), and
 a frame at 512x512 with the draft and final presets' samples, depth and denoising, rendered as
-the CLI renders (farm.job.run_job, in process, one thread), the two scenes interleaved.
+the CLI renders (farm.job.run_job, in process, one thread, a job of several frames per scene).
 
     .venv/bin/python bench/city.py [--frames 3] [--repeat 3] [--scene PATH]
 """
@@ -49,7 +49,10 @@ def parse_figures(path: Path, repeat: int) -> None:
 
 
 def frame_figures(frames: int) -> None:
-    """Seconds per frame at 512x512, draft and final presets' settings, bern against swing."""
+    """Seconds per frame at 512x512, draft and final presets' settings, bern against swing: one
+    job of 1 + `frames` frames per scene and preset, as a farm worker renders them (its caches
+    kept across frames: the first frame translates the scene, later ones reuse what did not
+    move); the first frame is reported apart."""
     from bsdl import parse
     from renderfarm.farm.job import InProcess, RenderJob, run_job
     from renderfarm.frame.quality import resolve_quality
@@ -64,19 +67,19 @@ def frame_figures(frames: int) -> None:
         preset = resolve_quality(preset_name, resolution_given=True)
         settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=(512, 512),
                                   denoise=preset.denoise, denoise_quality=preset.denoise_quality)
-        seconds: dict[str, list[float]] = {name: [] for name in scenes}
+        first: dict[str, float] = {}
+        steady: dict[str, float] = {}
         with tempfile.TemporaryDirectory() as tmp:
-            for k in range(frames + 1):  # the first frame of each scene warms up (JIT, first load)
-                for name, scene in scenes.items():
-                    got: list[float] = []
-                    job = RenderJob(scene, Path(scene.path), (float(k),), Path(tmp) / name, settings, choice.variant,
-                                    force=True, executor=InProcess(mi), movie=None)
-                    run_job(job, lambda kind, data, got=got: got.append(data["seconds"]) if kind == "frame" else None)
-                    if k:
-                        seconds[name].extend(got)
-        bern, swing = statistics.median(seconds[BERN.name]), statistics.median(seconds[SWING.name])
+            for name, scene in scenes.items():
+                got: list[float] = []
+                job = RenderJob(scene, Path(scene.path), tuple(float(k) for k in range(frames + 1)), Path(tmp) / name,
+                                settings, choice.variant, force=True, executor=InProcess(mi), movie=None)
+                run_job(job, lambda kind, data, got=got: got.append(data["seconds"]) if kind == "frame" else None)
+                first[name], steady[name] = got[0], statistics.median(got[1:])
+        b, s = steady[BERN.name], steady[SWING.name]
         print(f"{preset_name:<6} 512x512 {preset.spp} spp depth {preset.max_depth} denoise {preset.denoise}: "
-              f"bern {bern:6.3f} s  swing {swing:6.3f} s  ratio {bern / swing:5.2f}  ({choice.variant}, 1 thread)")
+              f"bern {b:6.3f} s  swing {s:6.3f} s  ratio {b / s:5.2f}; first frame bern {first[BERN.name]:6.3f} s "
+              f"swing {first[SWING.name]:6.3f} s  ({choice.variant}, 1 thread)")
 
 
 def main() -> None:

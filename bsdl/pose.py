@@ -172,6 +172,19 @@ class PosedScene:
         return self._built[0]
 
     @property
+    def shape_records(self) -> tuple:
+        """The traversal's shape records ((node, path, item, material) per shape): the same
+        object for every frame a plan poses, which lets a renderer see that nothing but the
+        matrices can have changed."""
+        return self._records
+
+    @property
+    def item_worlds(self) -> np.ndarray:
+        """Every item's world matrix, (items, 4, 4): with shape_records, all a frame's geometry
+        depends on."""
+        return self._worlds
+
+    @property
     def shape_worlds(self) -> np.ndarray:
         """The shapes' world matrices, (N, 4, 4)."""
         if not self._records:

@@ -1170,7 +1170,7 @@ class _GeometryKey:
         return isinstance(other, _GeometryKey) and self.key == other.key
 
 
-@functools.lru_cache(maxsize=16384)
+@functools.lru_cache(maxsize=1 << 17)
 def _tessellate_cached(key: _GeometryKey, quality: float) -> MeshData | None:
     node = key.node
     builder = next((_BUILDERS[t] for t in type(node).__mro__ if t in _BUILDERS), None)

@@ -201,6 +201,18 @@ class TranslationMemo:
     def __init__(self) -> None:
         self._previous: dict[Any, Any] = {}
         self._current: dict[Any, Any] = {}
+        # The last frame's shapes and lights as a whole, with exactly what they depend on: a frame
+        # posed from the same records with bit-identical matrices, camera and lights (static
+        # scenery, a city) skips the per-shape loop too (Bern's 25,563 shapes: 0.2 s a frame).
+        # Exact, not the rounded posed-scene hash: a re-rendered frame must equal the full run's.
+        self.last_frame: tuple[tuple, Any, dict[str, Any]] | None = None
+
+    def same_scenery(self, posed: PosedScene, key: tuple) -> dict[str, Any] | None:
+        """The last frame's scenery if `posed` has the same records (the same object) and `key`."""
+        last = self.last_frame
+        if last is not None and last[1] is posed.shape_records and last[0] == key:
+            return last[2]
+        return None
 
     def get(self, key: Any, build: Any) -> Any:  # build: a zero-argument callable
         value = self._previous.get(key)
@@ -237,8 +249,6 @@ NO_CAMERA = "the scene has no camera that is on (the original: 'camera declarati
 def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None = None) -> dict[str, Any]:
     """The scene description for one posed frame (see the module docstring). With a `memo`
     kept across the frames of one scene, unchanged material groups are not merged again."""
-    if memo is not None:
-        memo.advance()
     if posed.camera is None:
         raise RenderError(NO_CAMERA)
     width, height = resolution_of(posed, settings)
@@ -249,6 +259,30 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
         "integrator": {"type": "path", "max_depth": settings.max_depth},
         "sensor": _sensor(posed.camera, width, height, settings),
     }
+    if memo is None:
+        desc.update(_scenery(posed, settings, None))
+        return desc
+    key = (posed.item_worlds.tobytes(), repr(_lights_and_background(posed)), settings.quality,
+           settings.python_plugins)
+    scenery = memo.same_scenery(posed, key)
+    if scenery is None:
+        memo.advance()
+        scenery = _scenery(posed, settings, memo)
+        memo.last_frame = (key, posed.shape_records, scenery)
+    desc.update(scenery)
+    return desc
+
+
+def _lights_and_background(posed: PosedScene) -> tuple:
+    """What of the camera and lights the scenery depends on (BSDF backgrounds, light intensities)."""
+    return (tuple(posed.camera.background), tuple((lt.type, lt.luminance, tuple(lt.color),
+                                                   None if lt.position is None else tuple(lt.position.tolist()))
+                                                  for lt in posed.lights))
+
+
+def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None) -> dict[str, Any]:
+    """The frame's shapes (merged meshes, ellipsoid sets) with their BSDFs, and its lights."""
+    desc: dict[str, Any] = {}
     ambient = [(light.luminance, light.color) for light in posed.lights if light.type == "ambient"]
     # BOOGA's ambient term Ka*A is per material (unlit, unoccluded): the materials turn it into
     # emission given A; without ambient lights all ambient colours count zero, as in the original.

@@ -395,3 +395,27 @@ def test_the_gallery_renders_the_corpus_beside_the_checkout() -> None:
     from renderfarm.checks.gallery import DEFAULT_CORPUS
 
     assert DEFAULT_CORPUS.resolve() == CORPUS.resolve()
+
+
+def test_a_frame_posed_exactly_alike_reuses_the_whole_scenery() -> None:
+    """With a shared pose cache (as a worker poses), a frame whose records and matrices equal the
+    last one's bit for bit (static scenery: the city of Bern) reuses its meshes, ellipsoids and
+    lights without the per-shape loop; any change misses, and the result always equals a fresh
+    translation."""
+    from renderfarm.scene.translate import TranslationMemo, translate
+
+    path = CORPUS / "animation" / "swing.bsdl3"
+    if not path.exists():
+        pytest.skip("corpus not available")
+    scene = parse(path)
+    settings = RenderSettings(spp=4, resolution=(32, 32))
+    memo, cache = TranslationMemo(), {}
+    first = translate(pose(scene, 3.0, cache=cache), settings, memo)
+    again = translate(pose(scene, 3.0, cache=cache), settings, memo)
+    moved = translate(pose(scene, 3.5, cache=cache), settings, memo)
+    fresh = translate(pose(scene, 3.5, cache={}), settings)
+    geometry = [k for k, v in first.items() if isinstance(v, dict) and "positions" in v]
+    assert geometry and all(again[k] is first[k] for k in geometry)  # reused whole
+    assert not all(np.array_equal(moved[k]["positions"], first[k]["positions"]) for k in geometry)
+    for k in geometry:
+        assert np.array_equal(moved[k]["positions"], fresh[k]["positions"])
