@@ -157,6 +157,9 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
             report = _render_frames(job, choice, manifest, executor, pose_cache, emit)
         finally:
             executor.shutdown()
+            # A worker killed mid-write (an interrupt kills the ones still rendering) leaves its
+            # temporary file; none is in use once the executor is down and the folder is ours.
+            cleanup_partial_files(job.out)
         emit("rendered", {"report": report, "out": job.out})
         result = JobReport(report, job.out, choice.variant)
         done = [] if job.movie is None or report.stopped else manifest.done_frames()

@@ -231,39 +231,24 @@ def test_static_corpus_scene_same_pose_and_hash_both_ways(path: Path) -> None:
 # ----------------------------------------------------------------- hashes on record
 
 
-def recorded(mode: str) -> list[Any]:
-    data = json.loads(RECORDED.read_text())[mode]
-    return [pytest.param(rel, frames, id=rel) for rel, frames in sorted(data.items())]
+def recorded() -> list[Any]:
+    """(mode, scene, {frame: hash}) for every record: "default" (the plan; the walker must agree),
+    "booga" (--compat booga, the walker's alone), "default_walker_only" (a scene only the walker
+    can pose, a cycle here)."""
+    data = json.loads(RECORDED.read_text())
+    return [pytest.param(mode, rel, frames, id=f"{mode}-{rel}")
+            for mode in ("default", "booga", "default_walker_only") for rel, frames in sorted(data[mode].items())]
 
 
-@pytest.mark.parametrize(("rel", "hashes"), recorded("default"))
-def test_default_mode_hash_is_the_one_recorded_before_the_shared_traversal(rel: str, hashes: dict) -> None:
-    """Output folders keep their fingerprints: the plan's hashes did not change."""
+@pytest.mark.parametrize(("mode", "rel", "hashes"), recorded())
+def test_hashes_are_the_ones_recorded_before_the_shared_traversal(mode: str, rel: str, hashes: dict) -> None:
+    """Output folders keep their fingerprints: neither the plan's hashes nor the walker-only
+    ones (booga, cycle scenes) changed, and the walker gives the plan's where both can pose."""
     if not CORPUS.is_dir():
         pytest.skip(f"no corpus at {CORPUS}")
     scene = bsdl.parse(CORPUS / rel)
     cache: dict = {}
     for frame, expected in hashes.items():
-        assert pose(scene, float(frame), cache=cache).hash == expected, frame
-        assert pose(scene, float(frame), walk=True).hash == expected, frame
-
-
-@pytest.mark.parametrize(("rel", "hashes"), recorded("booga"))
-def test_booga_hash_is_the_one_recorded_before_the_shared_traversal(rel: str, hashes: dict) -> None:
-    """--compat booga (the walker's alone) keeps its hashes: folders rendered before stay current."""
-    if not CORPUS.is_dir():
-        pytest.skip(f"no corpus at {CORPUS}")
-    scene = bsdl.parse(CORPUS / rel)
-    cache: dict = {}
-    for frame, expected in hashes.items():
-        assert pose(scene, float(frame), compat="booga", cache=cache).hash == expected, frame
-
-
-@pytest.mark.parametrize(("rel", "hashes"), recorded("default_walker_only"))
-def test_walker_only_default_hash_is_the_one_recorded_before_the_shared_traversal(rel: str, hashes: dict) -> None:
-    """A scene only the walker can pose (a cycle here) keeps its default-mode hashes too."""
-    if not CORPUS.is_dir():
-        pytest.skip(f"no corpus at {CORPUS}")
-    scene = bsdl.parse(CORPUS / rel)
-    for frame, expected in hashes.items():
-        assert pose(scene, float(frame)).hash == expected, frame
+        assert pose(scene, float(frame), compat="booga" if mode == "booga" else None, cache=cache).hash == expected, frame
+        if mode == "default":
+            assert pose(scene, float(frame), walk=True).hash == expected, frame
