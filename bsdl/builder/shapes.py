@@ -82,21 +82,24 @@ def _cone(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
     return _obj(head, node)
 
 
+def _reject_flat(head: Head, keyword: str, p: list, radius_problem: str, normal_index: int) -> None:
+    """A disc or torus whose radius (parameter 0) is about zero or whose normal is zero is
+    rejected, as the original rejected it."""
+    if p[0] < EPS:
+        raise _Rejected(f"specifier {keyword}: {radius_problem}", _param_loc(head, 0))
+    if _length(p[normal_index]) < EPS:
+        raise _Rejected(f"specifier {keyword}: zero normal", _param_loc(head, normal_index))
+
+
 @builds("disc")
 def _disc(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    if p[0] < EPS:
-        raise _Rejected("specifier disc: zero radius", _param_loc(head, 0))
-    if _length(p[2]) < EPS:
-        raise _Rejected("specifier disc: zero normal", _param_loc(head, 2))
+    _reject_flat(head, "disc", p, "zero radius", 2)
     return _obj(head, Disc(head.written, head.loc, radius=p[0], center=p[1], normal=p[2], **_prim(state)))
 
 
 @builds("torus")
 def _torus(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Children) -> Item:
-    if p[0] < EPS:
-        raise _Rejected("specifier torus: degenerate torus (swept radius < 1e-5)", _param_loc(head, 0))
-    if _length(p[3]) < EPS:
-        raise _Rejected("specifier torus: zero normal", _param_loc(head, 3))
+    _reject_flat(head, "torus", p, "degenerate torus (swept radius < 1e-5)", 3)
     node = Torus(head.written, head.loc, swept_radius=p[0], tube_radius=p[1], center=p[2], normal=p[3], **_prim(state))
     return _obj(head, node)
 

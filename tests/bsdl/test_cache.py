@@ -114,26 +114,24 @@ def test_a_changed_include_invalidates(cache_dir: Path, parses: list[str], write
     assert parses == ["scene.bsdl3"] * 3
 
 
-def test_a_changed_file_proxy_invalidates(cache_dir: Path, parses: list[str], write_scene: Callable[..., Path]) -> None:
-    write_scene(SPHERE, "part.bsdl3")
+@pytest.mark.parametrize("through", ["the proxy itself", "a file the proxy includes"])
+def test_a_changed_file_proxy_invalidates(through: str, cache_dir: Path, parses: list[str],
+                                          write_scene: Callable[..., Path]) -> None:
+    """A hit checks every file the parse read: a `file` proxy and what it #includes."""
+    if through == "the proxy itself":
+        write_scene(SPHERE, "part.bsdl3")
+        changed, box = "part.bsdl3", "using 3D;\nbox([0,0,0], [1,1,1]);\n"
+    else:
+        write_scene("sphere(1, [0,0,0]);\n", "inner.inc")
+        write_scene('using 3D;\n#include "inner.inc"\n', "part.bsdl3")
+        changed, box = "inner.inc", "box([0,0,0], [1,1,1]);\n"
     path = write_scene('using 3D;\nfile "part.bsdl3";\n')
     (proxy,) = bsdl.parse(path).objects
     assert [type(o) for o in proxy.content.items] == [n.Sphere]
-    write_scene("using 3D;\nbox([0,0,0], [1,1,1]);\n", "part.bsdl3")
+    write_scene(box, changed)
     (proxy,) = bsdl.parse(path).objects
     assert [type(o) for o in proxy.content.items] == [n.Box]
     assert parses == ["scene.bsdl3", "part.bsdl3"] * 2
-
-
-def test_a_changed_include_of_a_file_proxy_invalidates(cache_dir: Path, write_scene: Callable[..., Path]) -> None:
-    write_scene("sphere(1, [0,0,0]);\n", "inner.inc")
-    write_scene('using 3D;\n#include "inner.inc"\n', "part.bsdl3")
-    path = write_scene('using 3D;\nfile "part.bsdl3";\n')
-    (proxy,) = bsdl.parse(path).objects
-    assert [type(o) for o in proxy.content.items] == [n.Sphere]
-    write_scene("box([0,0,0], [1,1,1]);\n", "inner.inc")
-    (proxy,) = bsdl.parse(path).objects
-    assert [type(o) for o in proxy.content.items] == [n.Box]
 
 
 @pytest.mark.parametrize("material", ['shader ("prog.bsl", 1);', 'polygonmapper ("img.ppm", 2, 3, 45) { ambient [0,0,0]; };'])
