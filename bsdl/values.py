@@ -101,8 +101,9 @@ def _incompatible(op: str, a: Value, b: Value | None = None) -> ExpressionError:
     return ExpressionError(f"operands {type_name(a)} and {type_name(b)} are incompatible with {op!r}")
 
 
-def _divide(a: float, b: float) -> float:
-    # IEEE semantics as in the C++ original (division by zero is not checked there).
+def divide(a: float, b: float) -> float:
+    """C's double division: IEEE semantics as in the C++ original (a zero divisor gives
+    +-inf or NaN, no exception; the building system divides the same way)."""
     if b == 0.0:
         if a == 0.0 or math.isnan(a):
             return math.nan
@@ -149,7 +150,7 @@ def binary(op: str, a: Value, b: Value) -> Value:
             return a - b
         if op == "*":
             return a * b
-        return _divide(a, b)
+        return divide(a, b)
     if is_vector(a) and isinstance(b, str) and op in "*/":
         rb = numeric_string(b)
         if rb is None:
@@ -178,7 +179,7 @@ def binary(op: str, a: Value, b: Value) -> Value:
         if is_matrix2(a) and is_matrix2(b):
             return _pack(_matmul(_matrix3(a), _matrix3(b)))
     if op == "/" and is_vector(a) and isinstance(b, float):
-        return tuple(_divide(x, b) for x in a)
+        return tuple(divide(x, b) for x in a)
     raise _incompatible(op, a, b)
 
 

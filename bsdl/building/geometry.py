@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+from ..functions import EPSILON
 from ..nodes import Mat4
 from ..transforms import sincos  # BOOGA's rotations snap sin/cos near multiples of 90°
 
@@ -19,7 +20,7 @@ Vec = tuple[float, float, float]
 Loop = list[Vec]
 Matrix = list[list[float]]  # 4 rows of 3: BOOGA's TransMatrix3D
 
-EPS = 1e-5
+EPS = EPSILON  # BOOGA's EPSILON, 1e-5, as in the animation maths
 EPS2 = EPS * EPS
 HOLE_EPS = 0.001
 ZERO: Vec = (0.0, 0.0, 0.0)
@@ -111,10 +112,6 @@ def veq(a: Sequence[float], b: Sequence[float]) -> bool:
     return len(a) < 3 or abs(a[2] - b[2]) < EPS
 
 
-def with_z(v: Sequence[float], z: float) -> Vec:
-    """v with its z replaced."""
-    return (v[0], v[1], z)
-
 
 # ----------------------------------------------------------------------------------- polygons
 
@@ -147,15 +144,6 @@ def area(P: Sequence[Vec]) -> float:
     return abs(0.5 * length(s))
 
 
-def area3(a: Vec, b: Vec, c: Vec) -> float:
-    """The area of a 3D triangle (removeCollinear's test)."""
-    return length(cross(sub(c, b), sub(a, b))) / 2
-
-
-def normal3(a: Vec, b: Vec, c: Vec) -> Vec:
-    """The unit normal of (c - b) × (a - b), zero for a degenerate triangle."""
-    v = cross(sub(c, b), sub(a, b))
-    return ZERO if veq(v, ZERO) else unit(v)
 
 
 def remove_collinear(P: Sequence[Vec]) -> Loop:
@@ -167,7 +155,7 @@ def remove_collinear(P: Sequence[Vec]) -> Loop:
         n = len(out)
         a, b, c = out[(i - 1) % n], out[i], out[(i + 1) % n]
         bx, by, bz = b[0], b[1], b[2]
-        # area3(a, b, c) inlined (the same operations): every roof face passes through here.
+        # The triangle's area |(c - b) x (a - b)| / 2, written out: every roof face passes here.
         ux, uy, uz = c[0] - bx, c[1] - by, c[2] - bz
         vx, vy, vz = a[0] - bx, a[1] - by, a[2] - bz
         x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
@@ -183,10 +171,6 @@ def reverse(P: Sequence[Vec]) -> Loop:
     """Geometry3D::changeOrientation: the loop in reverse order."""
     return list(reversed(P))
 
-
-def area2(a: Sequence[float], b: Sequence[float], c: Sequence[float]) -> float:
-    """Geometry2D::area: signed area of a 2D triangle."""
-    return ((b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])) / 2
 
 
 def bezier(b0: Vec, b1: Vec, b2: Vec, b3: Vec, t: float) -> Vec:
@@ -262,7 +246,7 @@ def point_in_polygon(p: Sequence[float], P: Sequence[Sequence[float]]) -> int:
     for i in range(n):
         a, b = P[i], P[(i + 1) % n]
         ay, by = a[1], b[1]
-        # area2(a, b, p) inlined (the same operations): roofplane tests every face this way.
+        # Geometry2D::area(a, b, p), the signed triangle area, written out: roofplane tests every face so.
         A = ((b[0] - a[0]) * (py - by) - (by - ay) * (px - b[0])) / 2
         if (by < py <= ay and A > 0) or (ay < py <= by and A < 0):
             result = INSIDE if result == OUTSIDE else OUTSIDE

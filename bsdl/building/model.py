@@ -12,7 +12,6 @@ class Building:
     """The building's data as its parts see it (BOOGA's Building object)."""
 
     def __init__(self, spec: BuildingSpec, report: Report) -> None:
-        self.spec = spec
         self.part = spec.part
         self.H = spec.height
         self.polygons = spec.polygons

@@ -8,6 +8,7 @@ import math
 from collections.abc import Sequence
 
 from .. import nodes as n
+from ..values import divide
 from .emit import Emitter
 from .geometry import (
     EPS,
@@ -38,14 +39,6 @@ from .model import Building
 P2 = tuple[float, float]
 Segment = tuple[Vec, Vec]
 
-
-def fdiv(a: float, b: float) -> float:
-    """C's double division (±inf or NaN for a zero divisor, no exception)."""
-    if b != 0:
-        return a / b
-    if a == 0 or math.isnan(a):
-        return math.nan
-    return math.copysign(math.inf, a) * math.copysign(1.0, b)
 
 
 # -------------------------------------------------------------------------------- 2D helpers
@@ -100,7 +93,7 @@ def segseg2(p0: Sequence[float], p1: Sequence[float], p2: Sequence[float], p3: S
     if not out:
         g = (p3[0] - p2[0], p3[1] - p2[1])
         e = (p1[0] - p0[0], p1[1] - p0[1])
-        t = fdiv(g[1] * (p0[0] - p2[0]) - g[0] * (p0[1] - p2[1]), g[0] * e[1] - g[1] * e[0])
+        t = divide(g[1] * (p0[0] - p2[0]) - g[0] * (p0[1] - p2[1]), g[0] * e[1] - g[1] * e[0])
         out.append((p0[0] + e[0] * t, p0[1] + e[1] * t))
     return out
 
@@ -162,12 +155,7 @@ def clip(A: _Poly, B: _Poly) -> Segment | None:
     sb = _edge_segment(B, A)
     if sb is None:
         return None
-    d = sub(sa[1], sa[0])
-    ax = 0
-    if abs(d[1]) > abs(d[ax]):
-        ax = 1
-    if abs(d[2]) > abs(d[ax]):
-        ax = 2
+    ax = _dominant(sub(sa[1], sa[0]))
     sa = sa if sa[0][ax] <= sa[1][ax] else (sa[1], sa[0])
     sb = sb if sb[0][ax] <= sb[1][ax] else (sb[1], sb[0])
     if sa[1][ax] <= sb[0][ax] or sb[1][ax] <= sa[0][ax]:
@@ -187,7 +175,7 @@ def _dominant(v: Vec) -> int:
 
 
 def _normal3(a: Vec, b: Vec, c: Vec) -> tuple[Vec, float]:
-    """normal3(a, b, c) inlined (the same operations) and a stand-in for its length that compares
+    """The unit normal of (c - b) x (a - b) (zero when degenerate), written out, and a stand-in for its length that compares
     with EPS as the length does: 0 for the zero vector, 1 for a unit vector of a finite normal
     (its length is 1 within rounding), the length itself where the normal overflowed or is NaN."""
     ux, uy, uz = c[0] - b[0], c[1] - b[1], c[2] - b[2]
@@ -243,7 +231,7 @@ def segseg3(p0: Vec, p1: Vec, p2: Vec, p3: Vec) -> list[Vec]:
         else:
             i0, i1 = 1, 2
         w = sub(p0, p2)
-        t = fdiv(g[i1] * w[i0] - g[i0] * w[i1], e[i1] * g[i0] - e[i0] * g[i1])
+        t = divide(g[i1] * w[i0] - g[i0] * w[i1], e[i1] * g[i0] - e[i0] * g[i1])
         return [add(p0, mul(e, t))]
     if z[0] and not z[1] and not z[3]:
         return [p2]

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 from .. import nodes as n
 from .emit import Emitter, moved
-from .geometry import EPS, Loop, area, ledge, offset, remove_collinear, reverse, to_mat4, veq
+from .geometry import EPS, Loop, area, ledge, offset, remove_collinear, reverse, to_mat4, translation, veq
 from .model import Building
 from .parts import attr, objects, real_attr, v3
 from .triangulate import triangulate
@@ -24,7 +24,7 @@ def roofflat(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
     """The ledged footprint with ledged holes, lifted by H by its own transform."""
     L = ledge_of(part)
     poly = em.polygon(ledge(L, b.polygon(0)), [ledge(L, h) for h in b.polygons[1:]])
-    return replace(poly, transform=to_mat4(_lift(b.H)))
+    return replace(poly, transform=to_mat4(translation((0.0, 0.0, b.H))))
 
 
 def roofborder(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
@@ -40,11 +40,8 @@ def roofborder(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
     items: list[n.Object] = [em.extrude(db, P0, [ledge(L, h) for h in b.polygons[1:]])]
     if w > EPS:
         items.append(em.extrude(hb, P0, [offset(-w, P0)]))
-    return em.group("list", items, _lift(b.H))
+    return em.group("list", items, translation((0.0, 0.0, b.H)))
 
-
-def _lift(h: float) -> list[list[float]]:
-    return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, h]]
 
 
 def rooflayer(b: Building, part: n.BuildingPart, em: Emitter) -> n.Object:
