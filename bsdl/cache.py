@@ -360,15 +360,18 @@ def _file_state(path: str) -> str | None:
 
 
 def _dependencies(units: list[ParsedUnit]) -> dict[str, str | None] | None:
-    """What to check on a hit: the digest of every file the parse read, and the state of every
-    path a name in the scenes could resolve to (the builder resolves a name in the parsed
-    file's folder, then in the working directory). None if a file cannot be read."""
+    """What to check on a hit: the digest of every file the parse read but the scene's own
+    (`units[-1]`, recorded last: its text and every file it #included are in the key already),
+    and the state of every path a name in the scenes could resolve to (the builder resolves a
+    name in the parsed file's folder, then in the working directory). None if a file cannot be
+    read."""
     try:
         bases = {os.getcwd()} | {str(Path(unit.path).parent) for unit in units}
         paths: set[str] = set()
-        for unit in units:
-            paths.add(unit.path)
-            paths.update(unit.files)
+        for k, unit in enumerate(units):
+            if k < len(units) - 1:  # a file proxy: its content is not in the key
+                paths.add(unit.path)
+                paths.update(unit.files)
             names = set(_STRING.findall(unit.text))
             names.discard("")
             paths.update(os.path.join(base, name) for name in names for base in bases)

@@ -203,8 +203,7 @@ class PosedScene:
         whole-JSON hash it has always had."""
         if not self._hash and self.walker_only:
             data = to_json(self)
-            data.pop("frame")
-            data.pop("hash", None)
+            data.pop("frame")  # (no "hash" key yet: to_json adds it only once there is one)
             self._hash.append(hashlib.sha256(_canonical_text(data).encode()).hexdigest()[:20])
         if not self._hash:
             digest = hashlib.sha256(self._static.of(self._records).encode())
@@ -753,9 +752,7 @@ def _plan_for(scene: n.Scene, cache: dict) -> PosePlan | None:
             plan = False
         else:
             plan.warnings = tuple(compile_poser.warnings) + tuple(unsupported_warnings(plan.records))
-            plan.split = _split(plan.records)
-            if len(plan.split[0]) > MAX_SHAPES:
-                raise BSDLLimitError(f"the scene expands to more than {MAX_SHAPES} shapes", scene.objects[0].loc)
+            plan.split = _split(plan.records)  # (the traversal raised past MAX_SHAPES already)
             plan.static = _Digest()  # of the shape records, shared by every frame's hash
         cache["plan"] = plan
     return plan or None
