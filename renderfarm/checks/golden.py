@@ -417,10 +417,7 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
 def _active_variant() -> str:
     from renderfarm.scene import backend
 
-    active = backend.active_choice()
-    if active is None:
-        raise RenderError("a mitsuba module was passed but no backend was activated")
-    return active.variant
+    return backend.require_active().variant
 
 
 def _fmt_tol(t: Tolerance) -> str:

@@ -22,9 +22,9 @@ class InlineExecutor:
     `variant`); the returned Future is already resolved. Poses and translations are cached
     across the frames as a worker caches them."""
 
-    def __init__(self, scene: Any, mi: Any, variant: str) -> None:
+    def __init__(self, scene: Any, mi: Any, variant: str, cache: dict | None = None) -> None:
         self.scene, self.mi, self.variant = scene, mi, variant
-        self.cache: dict = {}
+        self.cache: dict = {} if cache is None else cache  # the caller's pose cache: one pose plan
         self.closed = False
 
     def submit(self, task: FrameTask) -> Future:

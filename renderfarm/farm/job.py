@@ -62,11 +62,10 @@ class DaskCluster:
 
 @dataclass(frozen=True, slots=True)
 class InProcess:
-    """This process renders, one frame at a time (inline.InlineExecutor). `mi`: an already
-    activated mitsuba module (its variant is the job's); None activates the job's variant here."""
+    """This process renders, one frame at a time (inline.InlineExecutor), with `mi`, the mitsuba
+    module this process activated (renderfarm.scene.backend.activate): its variant is the job's."""
 
-    mi: Any = None
-    threads: int | None = None
+    mi: Any
 
 
 ExecutorChoice = LocalWorkers | DaskCluster | InProcess
@@ -142,8 +141,10 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
     emit = on_event or (lambda kind, data: None)
     if not job.frames:
         raise RenderError("the job has no frames")
-    pose_cache: dict = {}  # this process's poses (the check, fingerprints, warnings) share one plan
-    _check_camera(job, pose_cache)
+    # This process's poses (the camera check, fingerprints, warnings; frames rendered in process)
+    # share one pose plan.
+    pose_cache: dict = {}
+    first = _first_pose(job, pose_cache)
     choice = _choose_backend(job)
     if choice.warning:
         emit("warning", {"message": choice.warning, "source": "backend"})
@@ -152,9 +153,9 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
         from .runner import cleanup_partial_files
 
         cleanup_partial_files(job.out)
-        executor = _start_executor(job, choice, manifest, emit)
+        executor = _start_executor(job, choice, manifest, pose_cache, emit)
         try:
-            report = _render_frames(job, choice, manifest, executor, pose_cache, emit)
+            report = _render_frames(job, choice, manifest, executor, pose_cache, first, emit)
         finally:
             executor.shutdown()
             # A worker killed mid-write (an interrupt kills the ones still rendering) leaves its
@@ -169,26 +170,22 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
     return result
 
 
-def _check_camera(job: RenderJob, pose_cache: dict) -> None:
-    """A scene without a camera that is on fails here, not in every worker for every frame."""
-    from bsdl.info import first_camera
+def _first_pose(job: RenderJob, pose_cache: dict):  # noqa: ANN202 - a PosedScene
+    """The first frame's pose (for the fallback warnings too); a scene without a camera that is
+    on fails here, not in every worker for every frame."""
     from bsdl.pose import pose
     from renderfarm.scene.translate import NO_CAMERA
 
-    if first_camera(job.scene) is None and pose(job.scene, job.frames[0], compat=job.settings.compat,
-                                                cache=pose_cache).camera is None:
+    first = pose(job.scene, job.frames[0], compat=job.settings.compat, cache=pose_cache)
+    if first.camera is None:
         raise RenderError(f"{job.scene_path}: {NO_CAMERA}")
+    return first
 
 
 def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
     from renderfarm.scene import backend
 
-    if isinstance(job.executor, InProcess) and job.executor.mi is not None:
-        active = backend.active_choice()
-        if active is None:
-            raise RenderError("a mitsuba module was passed but no backend was activated")
-        return active
-    return backend.choose(job.variant)
+    return backend.require_active() if isinstance(job.executor, InProcess) else backend.choose(job.variant)
 
 
 def _open_manifest(job: RenderJob) -> Manifest:
@@ -203,19 +200,18 @@ def _open_manifest(job: RenderJob) -> Manifest:
     return manifest
 
 
-def _start_executor(job: RenderJob, choice, manifest: Manifest, emit: EventSink) -> Executor:  # noqa: ANN001
+def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict,  # noqa: ANN001
+                    emit: EventSink) -> Executor:
     """The job's executor, started: local workers are prestarted (they boot while the frames are
-    fingerprinted), as many as frames are probably to render."""
+    fingerprinted), as many as frames are probably to render; frames rendered in this process
+    share its pose cache."""
     from .messages import WorkerSetup
 
     spec = job.executor
     if isinstance(spec, InProcess):
-        from renderfarm.scene import backend
-
         from .inline import InlineExecutor
 
-        mi = spec.mi if spec.mi is not None else backend.activate(choice, spec.threads)
-        return InlineExecutor(job.scene, mi, choice.variant)
+        return InlineExecutor(job.scene, spec.mi, choice.variant, pose_cache)
     setup = WorkerSetup(str(job.scene_path.resolve()), job.preprocessor, choice.variant, choice.llvm_path,
                         spec.threads, scene=job.scene)
     if isinstance(spec, DaskCluster):
@@ -242,8 +238,7 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, emit: EventSink)
 
 
 def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executor, pose_cache: dict,  # noqa: ANN001
-                   emit: EventSink) -> FarmReport:
-    from bsdl.pose import pose
+                   first, emit: EventSink) -> FarmReport:  # noqa: ANN001 - first: the first frame's PosedScene
     from renderfarm.scene.translate import fallback_warnings
     from renderfarm.versions import versions
 
@@ -255,7 +250,7 @@ def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executo
               "shutter": job.shutter if job.motion_blur > 1 else None, "versions": versions()}
     fingerprints = frame_fingerprints(job.scene, list(job.frames), settings, choice.variant, job.base_seed, run_fp,
                                       pose_cache)
-    for warning in fallback_warnings(pose(job.scene, job.frames[0], compat=settings.compat, cache=pose_cache)):
+    for warning in fallback_warnings(first):
         emit("warning", {"message": warning, "source": "materials"})
     if settings.denoise:
         # Checked while the workers start up (the import loads OIDN, ~0.1 s), before any frame

@@ -214,3 +214,12 @@ def activate(choice: Choice, threads: int | None = None):  # noqa: ANN201 - retu
 def active_choice() -> Choice | None:
     """The backend this process activated, if any (one variant per process)."""
     return _ACTIVE[0] if _ACTIVE else None
+
+
+def require_active() -> Choice:
+    """The backend this process activated; an error where a caller passed a mitsuba module
+    without activating one through activate()."""
+    active = active_choice()
+    if active is None:
+        raise RenderError("a mitsuba module was passed but no backend was activated")
+    return active

@@ -205,14 +205,20 @@ class TranslationMemo:
         # posed from the same records with bit-identical matrices, camera and lights (static
         # scenery, a city) skips the per-shape loop too (Bern's 25,563 shapes: 0.2 s a frame).
         # Exact, not the rounded posed-scene hash: a re-rendered frame must equal the full run's.
-        self.last_frame: tuple[tuple, Any, dict[str, Any]] | None = None
+        self._scenery_records: tuple | None = None  # held, so that `is` cannot meet a reused id
+        self._scenery_key: tuple | None = None
+        self._scenery: dict[str, Any] | None = None
 
     def same_scenery(self, posed: PosedScene, key: tuple) -> dict[str, Any] | None:
-        """The last frame's scenery if `posed` has the same records (the same object) and `key`."""
-        last = self.last_frame
-        if last is not None and last[1] is posed.shape_records and last[0] == key:
-            return last[2]
+        """The last frame's scenery if `posed` has the same records (the same object, not an
+        equal one: comparing records would compare every node) and `key`."""
+        if self._scenery_records is posed.shape_records and self._scenery_key == key:
+            return self._scenery
         return None
+
+    def keep_scenery(self, posed: PosedScene, key: tuple, scenery: dict[str, Any]) -> None:
+        """Remember this frame's scenery for same_scenery."""
+        self._scenery_records, self._scenery_key, self._scenery = posed.shape_records, key, scenery
 
     def get(self, key: Any, build: Any) -> Any:  # build: a zero-argument callable
         value = self._previous.get(key)
@@ -268,7 +274,7 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
     if scenery is None:
         memo.advance()
         scenery = _scenery(posed, settings, memo)
-        memo.last_frame = (key, posed.shape_records, scenery)
+        memo.keep_scenery(posed, key, scenery)
     desc.update(scenery)
     return desc
 

@@ -119,17 +119,13 @@ def test_a_frame_error_in_a_stand_in_executor_is_reported_not_raised(tmp_path: P
     """A Future failing with anything but WorkerDied fails its frame (no retry) and is recorded."""
     from renderfarm.farm.executor import FrameFailed
 
-    class Failing:
+    class Failing(_Immediate):
         def submit(self, task: SimpleNamespace) -> Future:
+            if task.frame != 1.0:
+                return super().submit(task)
             fut: Future = Future()
-            if task.frame == 1.0:
-                fut.set_exception(FrameFailed(f"frame {task.frame:g} is broken"))
-            else:
-                fut.set_result({"file": frame_filename(task.frame), "seed": 1, "seconds": 0.0})
+            fut.set_exception(FrameFailed(f"frame {task.frame:g} is broken"))
             return fut
-
-        def in_progress(self) -> list[float]:
-            return []
 
     report = run([0.0, 1.0, 2.0], {f: "fp" for f in (0.0, 1.0, 2.0)}, Manifest(tmp_path), Failing(),
                  lambda f: SimpleNamespace(frame=f), retries=3)
