@@ -32,10 +32,17 @@ class Node:
 
 @dataclass(frozen=True, slots=True)
 class Material(Node):
-    """A BOOGA texture; `transform` maps object space to texture space."""
+    """A BOOGA texture; `transform` maps object space to texture space.
+
+    `copy_transform` is set on a checker, shader, polygonmapper or texture list used by name
+    through `define`: the original copied it at each use with a copy constructor that drops the
+    texture's own transforms, so its copy had only the use's transforms (booga-shading.md §5).
+    --compat booga poses it with `copy_transform` as its transform; the default mode keeps
+    `transform` (the definition's transforms, then the use's). None for a texture written inline."""
 
     transform: Mat4 = IDENTITY
     name: str | None = None
+    copy_transform: Mat4 | None = None
 
 
 @dataclass(frozen=True, slots=True)

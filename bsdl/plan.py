@@ -249,6 +249,10 @@ class PosePlan:
         self.items.append(chain)
         return len(self.items) - 1
 
+    def materials(self, node: n.Object) -> tuple[n.Material, ...]:
+        """As the walker (in the default mode, the only one a plan poses)."""
+        return self.poser.materials(node)
+
     def animation(self, node: n.Animation) -> int:
         """The node's slot number; Unplannable for cycle, morph and tumble, and for a default
         centre that moves with an animated child."""

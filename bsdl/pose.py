@@ -27,7 +27,7 @@ import numpy as np
 from . import nodes as n
 from .actions import ActionTiming, compute_ticks, tumble_parameter, tumble_timing_warnings
 from .cycle import cycle_index, morph_mix, morph_weight
-from .errors import BSDLLimitError
+from .errors import BSDLLimitError, Loc
 from .functions import EPSILON, ModellingFunction
 from .nurbs import InterpolationCurve, NurbsCurve, NurbsError
 from .plan import ActionTable, PosePlan, Unplannable
@@ -45,7 +45,7 @@ from .traverse import (
 )
 
 __all__ = [
-    "MAX_DEPTH", "MAX_SHAPES", "PosedCamera", "PosedLight", "PosedMaterial", "PosedScene", "PosedShape",
+    "MAX_DEPTH", "MAX_SHAPES", "LightSphere", "PosedCamera", "PosedLight", "PosedMaterial", "PosedScene", "PosedShape",
     "camera_frame", "material_record", "pose", "primitive_box", "replica_shifts", "shape_params", "to_json",
 ]
 
@@ -73,6 +73,21 @@ class PosedLight:
     position: np.ndarray | None
     radius: float | None
     to_world: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class LightSphere:
+    """The white, unlit sphere the original draws for every point light, on or off: camera and
+    mirror rays see it and it blocks the other lights' shadow rays (booga-shading.md §6.2). It
+    moves with the objects above the light even under --compat booga, where the light itself
+    shines from its literal position."""
+
+    center: np.ndarray  # (3,) the world centre: to_world applied to `position`
+    to_world: np.ndarray  # (4, 4) the light object's world matrix, its hierarchy included (compat too)
+    position: np.ndarray  # (3,) the light's `position`, in its own coordinates
+    radius: float
+    on: bool
+    loc: Loc  # of the pointLight node
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,6 +173,21 @@ class PosedScene:
     walker_only: bool = field(default=False, repr=False, compare=False)
     _hash: list = field(default_factory=list, repr=False, compare=False)
     _built: list = field(default_factory=list, repr=False, compare=False)  # PosedShapes made on demand
+    _light_spheres: tuple = field(default=(), repr=False, compare=False)  # LightSphere per point light
+
+    @property
+    def light_spheres(self) -> tuple[LightSphere, ...]:
+        """The sphere of every point light, on or off, in document order (see LightSphere)."""
+        return self._light_spheres
+
+    @property
+    def extra_light_spheres(self) -> bool:
+        """True where `light_spheres` says more than `lights`: a point light is off, or (under
+        --compat booga) a sphere's world matrix is not its light's. Only then do the spheres
+        enter `hash` and `to_json`, so that other scenes keep the hash and JSON they had."""
+        points = [lt for lt in self.lights if lt.type == "point"]
+        return len(points) != len(self._light_spheres) or any(
+            not np.array_equal(sphere.to_world, light.to_world) for sphere, light in zip(self._light_spheres, points))
 
     @property
     def shapes(self) -> tuple[PosedShape, ...]:
@@ -202,13 +232,15 @@ class PosedScene:
         (`walker_only`: no plan can make it, so no other path must agree with it) keeps the
         whole-JSON hash it has always had."""
         if not self._hash and self.walker_only:
-            data = to_json(self)
+            data = to_json(self)  # (with the light spheres where they say more than the lights)
             data.pop("frame")  # (no "hash" key yet: to_json adds it only once there is one)
             self._hash.append(hashlib.sha256(_canonical_text(data).encode()).hexdigest()[:20])
         if not self._hash:
             digest = hashlib.sha256(self._static.of(self._records).encode())
             digest.update(_quantized(self._worlds).tobytes())
             view = {"camera": _camera_json(self.camera), "lights": _lights_json(self.lights), "shapes": []}
+            if self.extra_light_spheres:
+                view["light_spheres"] = _spheres_json(self._light_spheres)
             digest.update(_canonical_text(view).encode())
             self._hash.append(digest.hexdigest()[:20])
         return self._hash[0]
@@ -363,6 +395,20 @@ class _Poser:
         """Keep the item's chain; `worlds` multiplies them all out at the end."""
         self.items.append(chain)
         return len(self.items) - 1
+
+    def materials(self, node: n.Object) -> tuple[n.Material, ...]:
+        """The node's textures; with --compat booga, those used through `define` with the
+        transforms the original's copies had (`_booga_copies`), kept per scene."""
+        if not self.compat:
+            return node.materials
+        key = self._key("booga textures", node)
+        found = self.cache.get(key) if key else None
+        if found is None:
+            # (a morph's blends are made at this frame: their copies are not kept for the next)
+            found = _booga_copies(node.materials, self.cache.setdefault("booga copies", {}) if key else {})
+            if key:
+                self.cache[key] = found
+        return found
 
     def worlds(self) -> np.ndarray:
         """The items' world matrices: multiplied out as the plan does (bsdl.traverse.ChainGroups)."""
@@ -645,6 +691,36 @@ class _Poser:
         return (_interpolate(a, b, K, self),)
 
 
+def _booga_copies(materials: tuple[n.Material, ...], memo: dict[int, tuple[n.Material, n.Material]]
+                  ) -> tuple[n.Material, ...]:
+    """`materials` as the original used them: every texture that carries a `copy_transform` (a
+    checker, shader, polygonmapper or texture list used through `define`) has it as its transform,
+    down through checkers and texture lists (whose own copies keep their children's transforms).
+    The same tuple where nothing changes; `memo` (id -> (texture, its copy)) keeps one copy per
+    texture, so that textures shared before are shared after."""
+    out = tuple(_booga_copy(m, memo) for m in materials)
+    return materials if all(a is b for a, b in zip(out, materials)) else out
+
+
+def _booga_copy(m: n.Material, memo: dict[int, tuple[n.Material, n.Material]]) -> n.Material:
+    known = memo.get(id(m))
+    if known is not None and known[0] is m:
+        return known[1]
+    changes: dict[str, Any] = {}
+    if isinstance(m, n.Checker):
+        for side in ("even", "odd"):
+            texture = getattr(m, side)
+            if texture is not None and (copy := _booga_copy(texture, memo)) is not texture:
+                changes[side] = copy
+    elif isinstance(m, n.TextureList) and (items := _booga_copies(m.items, memo)) is not m.items:
+        changes["items"] = items
+    if m.copy_transform is not None and m.copy_transform != m.transform:
+        changes["transform"] = m.copy_transform
+    copy = replace(m, **changes) if changes else m
+    memo[id(m)] = (m, copy)  # (holding m keeps its id from being reused)
+    return copy
+
+
 # Fields every object has besides its own parameters: not interpolated, not part of shape_params.
 _COMMON_FIELDS = {"keyword", "loc", "materials", "name", "transform"}
 
@@ -713,7 +789,8 @@ def _mix_material(a: n.Material, b: n.Material, K: float) -> n.Material:
 def pose(scene: n.Scene, frame: float, *, compat: str | None = None, cache: dict | None = None,
          walk: bool = False) -> PosedScene:
     """The posed scene at `frame` (a real number). `compat="booga"` reproduces the original's
-    numbers (angle snapping, the shear angle, cameras and lights that ignore transforms).
+    numbers (angle snapping, the shear angle, cameras and lights that ignore transforms) and its
+    texture-copy bug (textures used through `define` lose their own transforms).
     `cache` may hold frame-independent work between calls on the same scene (validated actions,
     curves, the compiled PosePlan); the result never depends on it. `walk=True` forces the
     object-by-object walker (the reference the plan is tested against; same pose, same hash)."""
@@ -762,7 +839,7 @@ def _split(records: list[Record]) -> tuple[tuple, tuple[Record, ...]]:
     """A traversal's records as (the shape records (node, path, item, material), the camera and
     light records); a plan splits its records once for all frames."""
     shapes = tuple(r[1:] for r in records if r[0] == "shape")
-    return shapes, tuple(r for r in records if r[0] in ("camera", "light"))
+    return shapes, tuple(r for r in records if r[0] in ("camera", "light", "off_light"))
 
 
 def _posed_scene(frame: float, split: tuple[tuple, tuple[Record, ...]], worlds: np.ndarray,
@@ -772,14 +849,18 @@ def _posed_scene(frame: float, split: tuple[tuple, tuple[Record, ...]], worlds: 
     shapes, views = split
     camera = None
     lights = []
+    spheres = []
     for kind, node, item in views:
         world = np.eye(4) if booga else worlds[item]
         if kind == "camera":
             camera = _posed_camera(node, world)
-        else:
+            continue
+        if kind == "light":
             lights.append(_posed_light(node, world))
+        if isinstance(node, n.PointLight):
+            spheres.append(_light_sphere(node, worlds[item]))  # the hierarchy's matrix, compat or not
     return PosedScene(float(frame), camera, tuple(lights), shapes, worlds, warnings, compat, static,
-                      walker_only=walker_only)
+                      walker_only=walker_only, _light_spheres=tuple(spheres))
 
 
 def _records_digest(shapes: tuple) -> str:
@@ -816,6 +897,11 @@ def _posed_camera(node: n.Camera, world: np.ndarray) -> PosedCamera:
     up = world[:3, :3] @ np.array(v.up)
     return PosedCamera(v.keyword, eye, lookat, up, derived_fov(v), v.resolution, node.background,
                        camera_frame(eye, lookat, up), len(v.fov) > 1)
+
+
+def _light_sphere(node: n.PointLight, world: np.ndarray) -> LightSphere:
+    position = np.array(node.position, dtype=float)
+    return LightSphere((world @ np.append(position, 1.0))[:3], world, position, node.radius, node.on, node.loc)
 
 
 def _posed_light(node: n.Light, world: np.ndarray) -> PosedLight:
@@ -874,12 +960,17 @@ def shape_params(node: n.Object) -> dict[str, Any]:
     return out
 
 
+# Node fields a record leaves out: where it came from, and what only --compat booga uses (a pose
+# in that mode has applied it, bsdl.nodes.Material).
+_UNRECORDED = ("keyword", "loc", "copy_transform")
+
+
 def _plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     if isinstance(value, n.Node):
         return {"type": value.keyword, **{f.name: _plain(getattr(value, f.name)) for f in fields(value)
-                                          if f.name not in ("keyword", "loc")}}
+                                          if f.name not in _UNRECORDED}}
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return value
@@ -905,13 +996,22 @@ def _camera_json(cam: PosedCamera | None) -> dict[str, Any] | None:
 
 
 def _lights_json(lights: tuple[PosedLight, ...]) -> list[dict[str, Any]]:
+    # A point light's radius where it is not the default 1 (its drawn sphere and its shadow test
+    # depend on it); left out otherwise, so the poses of scenes that never set one keep their hash.
     return [{"type": lt.type, "luminance": lt.luminance, "color": list(lt.color),
-             "position": None if lt.position is None else lt.position.tolist(), "to_world": _mat(lt.to_world)}
+             "position": None if lt.position is None else lt.position.tolist(), "to_world": _mat(lt.to_world),
+             **({"radius": lt.radius} if lt.radius not in (None, 1.0) else {})}
             for lt in lights]
 
 
+def _spheres_json(spheres: tuple[LightSphere, ...]) -> list[dict[str, Any]]:
+    return [{"center": s.center.tolist(), "radius": s.radius, "on": s.on, "to_world": _mat(s.to_world)}
+            for s in spheres]
+
+
 def to_json(posed: PosedScene) -> dict[str, Any]:
-    """The `render-anim pose --json` object for one frame."""
+    """The `render-anim pose --json` object for one frame; `light_spheres` only where they say
+    more than `lights` (PosedScene.extra_light_spheres)."""
     # A nullobject has no box (the original's is null too).
     shapes = [{"type": s.type, "path": s.path, "params": shape_params(s.node), "to_world": _mat(s.to_world),
                "bbox": None if isinstance(s.node, n.NullObject) else {"min": lo.tolist(), "max": hi.tolist()},
@@ -919,6 +1019,8 @@ def to_json(posed: PosedScene) -> dict[str, Any]:
               for s in posed.shapes for lo, hi in (s.bbox,)]  # one box transform per shape
     out = {"frame": posed.frame, "camera": _camera_json(posed.camera), "lights": _lights_json(posed.lights),
            "shapes": shapes}
+    if posed.extra_light_spheres:
+        out["light_spheres"] = _spheres_json(posed.light_spheres)
     if posed._hash:
         out["hash"] = posed._hash[0]
     return out

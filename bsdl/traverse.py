@@ -1,19 +1,22 @@
 """The one traversal of the scene graph behind a pose, shared by the walker and the plan.
 
 `traverse` visits the objects in document pre-order, once per instance of a define, and returns
-the records a posed scene is made of: shapes, the first camera that is on, lights that are on and
-nodes that are parsed but not rendered. Every record that needs a world matrix names an *item*;
-an object whose textures colour the shapes below it is an item too (textures are evaluated in its
-coordinates). Items are numbered in the order they are met, so the walker (bsdl.pose, one frame)
-and the plan (bsdl.plan, compiled once for every frame) number them alike, and a posed scene's
-content (records + the items' world matrices) is the same whichever of them computed it.
+the records a posed scene is made of: shapes, the first camera that is on, lights that are on,
+point lights that are off (the original still draws their spheres) and nodes that are parsed but
+not rendered. Every record that needs a world matrix names an *item*; an object whose textures
+colour the shapes below it is an item too (textures are evaluated in its coordinates). Items are
+numbered in the order they are met, so the walker (bsdl.pose, one frame) and the plan
+(bsdl.plan, compiled once for every frame) number them alike, and a posed scene's content
+(records + the items' world matrices) is the same whichever of them computed it.
 
-What is frame-dependent is asked of a `Strategy`: which children a node shows (cycle, morph,
-level of detail), a node's static matrix, and the slot (a numbered animation matrix) an animation
-node contributes. The walker has evaluated a slot's matrix at its frame; the plan evaluates its
-slots for each frame later. Along a path the traversal keeps a `Chain`, world = S0 @ A0 @ S1 @ A1
-@ ... @ Sk, where the S are products of static matrices and the A slots; `ChainGroups` multiplies
-the chains out for both, so their matrices agree bit for bit.
+What is frame- or mode-dependent is asked of a `Strategy`: which children a node shows (cycle,
+morph, level of detail), a node's static matrix, the slot (a numbered animation matrix) an
+animation node contributes, and the textures an object carries (--compat booga drops the own
+transforms of textures used through `define`, as the original's copies did). The walker has
+evaluated a slot's matrix at its frame; the plan evaluates its slots for each frame later. Along
+a path the traversal keeps a `Chain`, world = S0 @ A0 @ S1 @ A1 @ ... @ Sk, where the S are
+products of static matrices and the A slots; `ChainGroups` multiplies the chains out for both,
+so their matrices agree bit for bit.
 """
 
 from __future__ import annotations
@@ -35,8 +38,9 @@ Material = tuple[tuple[n.Material, ...], int]
 """The textures on a shape's path (deepest wins) and the item of the object they are attached to."""
 
 Record = tuple
-"""("shape", node, path, item, Material | None), ("camera", node, item), ("light", node, item) or
-("unsupported", what): plain tuples, as a large scene has hundreds of thousands of them."""
+"""("shape", node, path, item, Material | None), ("camera", node, item), ("light", node, item) for
+a light that is on, ("off_light", node, item) for a point light that is off, or ("unsupported",
+what): plain tuples, as a large scene has hundreds of thousands of them."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +77,9 @@ class Strategy(Protocol):
     def item(self, chain: Chain) -> int:
         """Register an item whose world matrix is `chain` multiplied out; its number."""
 
+    def materials(self, node: n.Object) -> tuple[n.Material, ...]:
+        """The textures the node carries in this mode (non-empty where `node.materials` is)."""
+
 
 def traverse(objects: tuple[n.Object, ...], strategy: Strategy) -> list[Record]:
     """The records of a pose (see `Record`), in document pre-order."""
@@ -92,7 +99,7 @@ def traverse(objects: tuple[n.Object, ...], strategy: Strategy) -> list[Record]:
         chain = chain.then(strategy.local(node)) if slot is None else chain.animated(slot)
         here = f"{path}/{node.keyword}" if path else node.keyword
         if node.materials:
-            material = (node.materials, strategy.item(chain))
+            material = (strategy.materials(node), strategy.item(chain))
         if isinstance(node, n.Primitive):  # a nullobject too: the original lists it (it draws nothing)
             records.append(("shape", node, here, strategy.item(chain), material))
             shapes += 1
@@ -104,8 +111,13 @@ def traverse(objects: tuple[n.Object, ...], strategy: Strategy) -> list[Record]:
                 camera_found = True
                 records.append(("camera", node, strategy.item(chain)))
             continue
-        if isinstance(node, n.Light) and node.on:
-            records.append(("light", node, strategy.item(chain)))
+        if isinstance(node, n.Light):
+            if node.on:
+                records.append(("light", node, strategy.item(chain)))
+            elif isinstance(node, n.PointLight):
+                # It lights nothing, but the original still draws its sphere, which blocks the
+                # other lights' shadow rays (booga-shading.md §6.2).
+                records.append(("off_light", node, strategy.item(chain)))
         if isinstance(node, n.BuildingPart):
             records.append(("unsupported", "building system"))
             continue

@@ -33,7 +33,21 @@ from ..errors import (
 )
 from ..keywords import GLOBAL, KEYWORDS, THREE_D, AttrSpec, KeywordSpec
 from ..lexer import SourceMap, Token, literal_separator_offset
-from ..nodes import IDENTITY, Action, Instance, Mat4, Material, Node, Object, Vec3, Viewing
+from ..nodes import (
+    IDENTITY,
+    Action,
+    Checker,
+    Instance,
+    Mat4,
+    Material,
+    Node,
+    Object,
+    PolygonMapper,
+    Shader,
+    TextureList,
+    Vec3,
+    Viewing,
+)
 from ..signatures import TYPE_NAMES, Signature, convert, count_message
 from ..values import (
     BUILTINS,
@@ -49,6 +63,10 @@ from ..values import (
 )
 from .matrices import then
 
+# The textures whose copy constructors in the original do not copy their base part, and so lose
+# their own transforms when a `define`d one is used (booga-shading.md §5); the others' transforms
+# do not matter (no texture space).
+_COPIES_DROP_TRANSFORMS = (Checker, Shader, PolygonMapper, TextureList)
 # Real scenes nest a few dozen levels; the limit keeps every later (recursive) pass safe.
 MAX_NESTING = 256
 EPS = 1e-5
@@ -175,6 +193,7 @@ class SceneBuilder(Transformer):
         self.rand = Drand48()
         self.proxy_stack = proxy_stack + (os.path.abspath(scene_file),)
         self.includes: list[str] = []
+        self.defined_copies: dict[int, tuple[Definition, Material]] = {}  # see _marked_copy
         # 3D keywords met in the global namespace: the scene lacks `using 3D;` (an #include fragment).
         self.missing_using: list[Loc] = []
 
@@ -518,12 +537,27 @@ class SceneBuilder(Transformer):
             state = _Children(self, head.written, frozenset({"transform"}), 0, {})
             state.take(body)
             value = d.value
+            if isinstance(value, _COPIES_DROP_TRANSFORMS):
+                value = self._marked_copy(d, state.transform)
             if state.transform != IDENTITY:
                 value = replace(value, transform=then(value.transform, state.transform))
             return Item("material", value, head.written, head.loc)
         if body:
             self.warn(f"{head.written} takes no block here", head.where, BSDLStructureError)
         return Item(d.role, d.value, head.written, head.loc)
+
+
+    def _marked_copy(self, d: Definition, transform: Mat4) -> Material:
+        """A defined texture marked with what the original's copy of it keeps, the use's
+        `transform` (Material.copy_transform, for --compat booga). The uses without transforms of
+        their own share one object, as they shared the definition's before the mark: renderers
+        key their caches on the objects."""
+        if transform != IDENTITY:
+            return replace(d.value, copy_transform=transform)
+        cached = self.defined_copies.get(id(d))
+        if cached is None or cached[0] is not d:
+            cached = self.defined_copies[id(d)] = (d, replace(d.value, copy_transform=IDENTITY))
+        return cached[1]
 
 
 class _Rejected(Exception):

@@ -40,6 +40,8 @@ from bsdl import nodes as n
 from bsdl.functions import EPSILON
 from bsdl.nurbs import InterpolationCurve, NurbsCurve, NurbsError, normalize_knots
 
+from . import strokefont
+
 __all__ = ["MeshData", "merge", "tessellate", "text_layout"]
 
 # Base resolutions at quality 1 (segments around / along).
@@ -51,12 +53,6 @@ TUBE_SEGMENTS = 16  # cross-section of the tubes that curves and text strokes ar
 PATCH_CELLS = 32  # bezierpatch cells per side per unit of precision (16 at the default 0.5)
 SURFACE_STEPS_PER_SPAN = 6  # least NURBS surface steps per curved knot span (24 round a circle)
 MAX_SURFACE_SAMPLES = 1000  # per direction: a guard against precision 50 making 25M vertices
-
-# Hershey units to BOOGA's stroke-font units (cap height 21 Hershey units = 100 font units).
-_FONT_UNIT = 100.0 / 21.0
-_FONT_TOP = 119.048  # StrokeFont::getTop of ROMAN and MONO_ROMAN in BOOGA (RomanFont.C)
-_FONT_CELL = 104.762  # MONO_ROMAN advance and BOOGA's ROMAN space width (22 Hershey units)
-
 
 # ----------------------------------------------------------------------------------- MeshData
 
@@ -618,47 +614,32 @@ def _polyextrude(node: n.PolyExtrude, quality: float) -> MeshData | None:
 
 @functools.lru_cache(maxsize=4)
 def _stroke_font(name: str) -> dict[int, tuple[tuple[np.ndarray, ...], float]]:
-    """{ASCII code: (strokes in BOOGA font units, advance width)} for ROMAN or MONO_ROMAN.
-
-    BOOGA's fonts are the X Consortium stroke fonts, themselves Hershey "rowmans" scaled by
-    100/21 with the baseline at 0 and the cap line at 100. We rebuild them from the Hershey data:
-    ROMAN puts each glyph's left bearing at x = 0 and advances by its Hershey width; MONO_ROMAN
-    centres every glyph in BOOGA's 104.762-unit cell. The space is BOOGA's 104.762 in both."""
-    try:
-        from HersheyFonts import HersheyFonts
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the BSDL `text` primitive needs the Hershey-Fonts package "
-                          "(pip install Hershey-Fonts)") from exc
-    font = HersheyFonts()
-    font.load_default_font("rowmans")
+    """{ASCII code: (strokes in font units, advance)} of BOOGA's ROMAN or MONO_ROMAN
+    (renderfarm.scene.strokefont: the X Consortium PEX stroke fonts BOOGA draws). Codes without
+    a glyph (controls) are absent."""
+    mono = name == "MONO_ROMAN"
     table: dict[int, tuple[tuple[np.ndarray, ...], float]] = {}
-    for char, glyph in font.all_glyphs.items():
-        code = ord(char)
-        if code > 127:
-            continue
-        left = glyph.left_offset
-        right = left + glyph.char_width
-        if name == "MONO_ROMAN":
-            shift, x0, advance = -(left + right) / 2.0, _FONT_CELL / 2.0, _FONT_CELL
-        else:
-            shift, x0, advance = -float(left), 0.0, (right - left) * _FONT_UNIT
-        strokes = tuple(
-            np.array([[(x + shift) * _FONT_UNIT + x0, (9 - y) * _FONT_UNIT] for x, y in stroke])
-            for stroke in glyph.strokes if stroke
-        )
-        table[code] = (strokes, advance)
-    table[32] = ((), _FONT_CELL)
+    for line in strokefont.GLYPHS.splitlines():
+        code, advance, shift, *rest = line.split(" ", 3)
+        dx = float(shift) if mono else 0.0
+        strokes = tuple(np.array([[float(x) + dx, float(y)] for x, y in (p.split(",") for p in stroke.split())])
+                        for stroke in rest[0].split("|")) if rest else ()
+        table[int(code)] = (strokes, strokefont.MONO_ADVANCE if mono else float(advance))
     return table
 
 
 def text_layout(node: n.Text) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
     """The stroke segments (starts, ends), joint centres, stroke radius and total advance of a
-    text node, in its local coordinates (YZ plane, baseline along +Y, glyphs up +Z)."""
+    text node, in its local coordinates (YZ plane, baseline along +Y, glyphs up +Z).
+
+    As BOOGA's Text3D: the font is scaled by height / 119.048 (its top, not the cap line, becomes
+    `height`); the strokes are cylinders and spheres of `radius` (not a diameter); the first glyph
+    starts at y = 0 and each glyph advances by its own width times that scale plus 2 * radius."""
     # Text3D::setHeight/setRadius ignore values below EPSILON and keep the prototype's 10 and 1.
     height = float(node.height) if node.height >= EPSILON else 10.0
     radius = float(node.radius) if node.radius >= EPSILON else 1.0
     font = _stroke_font(node.font if node.font in ("ROMAN", "MONO_ROMAN") else "ROMAN")
-    scale = height / _FONT_TOP
+    scale = height / strokefont.TOP
     starts, ends, joints = [], [], []
     y = 0.0
     for char in node.text:

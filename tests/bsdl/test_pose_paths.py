@@ -42,6 +42,12 @@ def assert_same_pose(a: PosedScene, b: PosedScene) -> None:
         assert (la.type, la.luminance, la.color, la.radius) == (lb.type, lb.luminance, lb.color, lb.radius)
         assert np.array_equal(la.to_world, lb.to_world)
         assert (la.position is None and lb.position is None) or np.array_equal(la.position, lb.position)
+    assert len(a.light_spheres) == len(b.light_spheres)
+    for sa, sb in zip(a.light_spheres, b.light_spheres):
+        assert (sa.radius, sa.on, sa.loc) == (sb.radius, sb.on, sb.loc)
+        for name in ("center", "to_world", "position"):
+            assert np.array_equal(getattr(sa, name), getattr(sb, name)), name
+    assert a.extra_light_spheres == b.extra_light_spheres
     assert [s.path for s in a.shapes] == [s.path for s in b.shapes]
     for sa, sb in zip(a.shapes, b.shapes):
         assert sa.type == sb.type and sa.node == sb.node, sa.path
@@ -155,7 +161,9 @@ def scene_text(draw: st.DrawFn) -> str:
     objects = [draw(node()) for _ in range(draw(st.integers(1, 3)))]
     text = [t for t, _ in objects]
     camera = f"camera {{ perspective {{ eye {vec(draw(vec3))}; lookat [0, 0, 0.25]; up [0, 0, 1]; }} }}"
-    light = f"pointLight (1, [1, 1, 1]) {{ position {vec(draw(vec3))}; }}"
+    # Off or on: the original draws its sphere either way (PosedScene.light_spheres).
+    light = (f"pointLight (1, [1, 1, 1]) {{ position {vec(draw(vec3))}; radius {draw(size)}; "
+             f"{draw(st.sampled_from(['', 'off;']))} }}")
     for extra in (camera, light):
         where = draw(st.integers(0, len(text)))
         if draw(st.booleans()):  # inside an animation, so that it moves
@@ -184,6 +192,25 @@ def test_walker_and_plan_give_the_same_pose_and_hash(tmp_path: Path, text: str, 
         assert isinstance(cache["plan"], PosePlan), "the generated scenes are all plannable"
         assert_same_pose(planned, pose(scene, frame, walk=True, cache=walker_cache))
         assert_same_pose(planned, pose(scene, frame, walk=True))  # a fresh cache: same again
+
+
+def test_light_spheres_of_on_and_off_lights_are_the_same_both_ways(tmp_path: Path) -> None:
+    """Every point light's sphere, an off one inside an animation too (PosedScene.light_spheres)."""
+    path = tmp_path / "lights.bsdl3"
+    path.write_text(HEADER + """list {
+  pointLight (1, [1,1,1]) { position [0,0,10]; }
+  move { action (0, 10) { direction ([0,0,10]); }
+    list { pointLight (.5, [1,1,1]) { position [1,0,0]; radius 2; off; } sphere (1, [0,0,0]) { m0; } } }
+  translate [1,2,3];
+}
+""")
+    scene = bsdl.parse(path)
+    cache: dict = {}
+    for frame in (-1.0, 0.0, 2.5, 10.0, 12.0):
+        planned = pose(scene, frame, cache=cache)
+        assert isinstance(cache["plan"], PosePlan)
+        assert [s.on for s in planned.light_spheres] == [True, False] and planned.extra_light_spheres
+        assert_same_pose(planned, pose(scene, frame, walk=True))
 
 
 # ------------------------------------------------------------------------------- the corpus

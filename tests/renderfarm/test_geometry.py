@@ -296,6 +296,30 @@ def test_text_advances_and_skipped_characters() -> None:
     assert tessellate(n.Text("text", L, text="   ")) is None
 
 
+def test_text_layout_numbers_are_booga_text3d() -> None:
+    """"Te" at height 5, radius 0.4, as BOOGA lays it out (primitives3D/text.bsdl3 matches the
+    original's picture pixel for pixel with these): scale = height / 119.048 (the font's top),
+    the radius is the stroke radius, advance = the PEX glyph width * scale + 2 * radius, and the
+    glyphs keep the font's own left bearings (T's stem at 35.6933 font units)."""
+    height, radius = 5.0, 0.4
+    scale = height / 119.048
+    starts, ends, joints, r, advance = text_layout(n.Text("text", L, height=height, radius=radius, text="Te"))
+    assert r == radius
+    t_advance = 71.9467 * scale + 2 * radius
+    assert advance == pytest.approx(t_advance + 68.5229 * scale + 2 * radius, abs=1e-9)
+    assert np.all(joints[:, 0] == 0.0)  # the YZ plane
+    # T: the stem from the cap line (100 font units) to the baseline, the bar from 2.36 to 69.0267.
+    stem = [35.6933 * scale, 35.6933 * scale]
+    assert [starts[0, 1], ends[0, 1]] == pytest.approx(stem) and [starts[0, 2], ends[0, 2]] == pytest.approx([100 * scale, 0])
+    assert [starts[1, 1], ends[1, 1]] == pytest.approx([2.36 * scale, 69.0267 * scale])
+    # e starts after T's advance, at its own bearing (5.72 font units), half-way up the x-height.
+    assert starts[2, 1:] == pytest.approx([t_advance + 5.72 * scale, 38.0952 * scale])
+    assert joints[:, 2].max() == pytest.approx(100 * scale)  # no accent: the top stays free
+    mono = text_layout(n.Text("text", L, height=height, radius=radius, text="Te", font="MONO_ROMAN"))
+    assert mono[0][0, 1] == pytest.approx(52.381 * scale, abs=1e-5)  # T's stem mid-cell
+    assert mono[-1] == pytest.approx(2 * (104.762 * scale + 2 * radius))
+
+
 def test_text_mono_roman_renders() -> None:
     mesh = assert_well_formed(tessellate(n.Text("text", L, height=5.0, radius=0.2, text="Hi!", font="MONO_ROMAN")))
     assert bbox(mesh)[1][1] <= 3 * (104.762 * 5 / 119.048 + 0.4)
