@@ -2,11 +2,15 @@
 
 API
     register_plugins()                      the Python plugins for the current variant (idempotent)
-    bsdf_for(material, background, ambient=None, *, python_plugins=True) -> dict
+    bsdf_for(material, background, ambient=None, *, python_plugins=True, srgb=False) -> dict
     split_emitter(bsdf) -> (bsdf, emitter | None)
+    bind_scene(scene)                       after loading: whitted BSDFs test their rays against it
+    release_unused_scenes()                 free bound scenes nothing else holds (bind_scene does it too)
     material_key(material) -> tuple         shapes with equal keys can share one BSDF / one merged mesh
     ambient_radiance([(luminance, colour), ...]) -> [r, g, b] | None
     fallback_reason(material) -> str | None a warning for materials rendered only approximately
+    range_warnings(material) -> [str]       one warning per texture whose reflectances are clamped
+    srgb_to_linear(values) -> ndarray       the sRGB curve's decoding (colours as colour-picker values)
 
 Contract with the translation
     * Lights are calibrated by the caller: a point light of BOOGA illumination c becomes a Mitsuba
@@ -24,6 +28,17 @@ Contract with the translation
       background over the film's alpha (`hdrfilm` with pixel_format "rgba"; rgb is premultiplied:
       pixel = rgb + (1 - alpha) * background).
     * Shapes are one-sided in Mitsuba; wrap BSDFs of open surfaces in `twosided` if wanted.
+    * Call `bind_scene(scene)` on every loaded scene (the translation's `load` does): whitted
+      mirrors need it for BOOGA's miss rule, and unbound they act as if every ray hit.
+    * Values Mitsuba's BSDFs refuse are clamped (`range_warnings` says so, once per texture):
+      reflectances (kd of matte, phong, whitted, the fallback grey) to [0, 1], whitted's and
+      polygonmapper's reflectivity and transparency to [0, 1] (the parser already refuses others),
+      a refractionIndex <= 0 to 1. Emission (constant, Ka*A, the background) and the Phong ks
+      (an unnormalised lobe that answers point lights only) are never clamped: BSDL allows
+      `matte { diffuse [1,.5,3]; }`, and a constant brighter than white stays brighter.
+    * `srgb=True` (the path tracer's reading, README "Colours in the path tracer"): material
+      colours and polygonmapper images are sRGB-encoded values, decoded to linear ones (after the
+      clamp; the curve maps [0, 1] onto itself); `background` and `ambient` are used as given.
 
 Mapping (BOOGA formulas in reference 10; I = light colour x luminance, A = sum of ambient lights)
     no material   BOOGA paints such objects in the camera background colour, unlit: emission =
@@ -54,9 +69,18 @@ Mapping (BOOGA formulas in reference 10; I = light colour x luminance, A = sum o
                   1 + r*t so that no energy is created: wd = (1-r)(1-t)/S diffuse kd, wr = r/S
                   `conductor` (material none: a perfect mirror), wt = t/S `dielectric` with
                   int_ior = refractionIndex (physical: Fresnel reflection, 1/n when leaving, where
-                  BOOGA uses n both ways), nested `blendbsdf`s. r = 1 is an exact mirror, t = 1 with
-                  index 1 passes light unchanged. BOOGA's "a secondary ray that misses contributes
-                  nothing" holds since there is no environment. No highlight: as in BOOGA.
+                  BOOGA uses n both ways). r = 1 is an exact mirror, t = 1 with index 1 passes light
+                  unchanged. No highlight: as in BOOGA. BOOGA's miss rule, "a mirror or refraction
+                  ray that leaves the scene adds nothing and leaves the diffuse term undimmed" (the
+                  bike's white mirror floor): `boogawhitted` (Python) casts the point's mirror ray
+                  and refracted ray (a shadow-ray test into the bound scene) and counts r (t) only
+                  where it hits something, so a mirror that sees nothing is its plain diffuse, and
+                  the weights still sum to 1. Per point and view direction, the same in sample,
+                  eval and pdf; it costs one or two ray tests per whitted hit (measured on the
+                  bike: README). Total internal reflection counts as no refracted ray, as in BOOGA;
+                  BOOGA's weight limit (kr < 0.05 spawns no ray) is not reproduced. Built-ins
+                  (python_plugins=False): nested `blendbsdf`s with the fixed weights; with no
+                  environment a missing mirror ray then brings black and the diffuse stays dimmed.
     checker       BOOGA's solid checker: with (x, y, z) the point in the checker's texture space,
                   p_tex = inverse(owner_to_world @ T) @ p_world (T the material transforms down to
                   the checker: a `scale [.1,.1,.1]` makes 10x smaller checks), k = floor(2x) +
@@ -106,8 +130,17 @@ lights neighbours through indirect bounces), polygonmapper -> diffuse of the ima
 (only a checker's emission inside a checker keeps its Python texture). material_key is unchanged.
 """
 
-from .mapping import EMITTER_KEY, ambient_radiance, bsdf_for, fallback_reason, material_key, split_emitter
-from .plugins import register_plugins
+from .colours import srgb_to_linear
+from .mapping import (
+    EMITTER_KEY,
+    ambient_radiance,
+    bsdf_for,
+    fallback_reason,
+    material_key,
+    range_warnings,
+    split_emitter,
+)
+from .plugins import bind_scene, register_plugins, release_unused_scenes
 
-__all__ = ["EMITTER_KEY", "ambient_radiance", "bsdf_for", "fallback_reason", "material_key", "register_plugins",
-           "split_emitter"]
+__all__ = ["EMITTER_KEY", "ambient_radiance", "bind_scene", "bsdf_for", "fallback_reason", "material_key",
+           "range_warnings", "register_plugins", "release_unused_scenes", "split_emitter", "srgb_to_linear"]

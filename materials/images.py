@@ -12,6 +12,8 @@ import os
 
 import numpy as np
 
+from .colours import srgb_to_linear
+
 _NETPBM = {b"P2": (1, False), b"P3": (3, False), b"P5": (1, True), b"P6": (3, True)}
 
 
@@ -52,17 +54,20 @@ def read_netpbm(data: bytes) -> np.ndarray:
     return np.repeat(pixels, 3, axis=2) if channels == 1 else pixels
 
 
-def load_rgb(path: str) -> np.ndarray:
+def load_rgb(path: str, linear: bool = False) -> np.ndarray:
     """Any image Mitsuba or `read_netpbm` can read, as float32 (H, W, 3) code values in [0, 1]
-    (read-only). Decoded once per file version: the scene's textures are loaded with every
-    frame's Mitsuba scene, the file need not be read each time (an edited file is read again)."""
+    (read-only), or with `linear` those codes decoded from sRGB. Decoded once per file version:
+    the scene's textures are loaded with every frame's Mitsuba scene, the file need not be read
+    each time (an edited file is read again)."""
     stat = os.stat(path)
-    return _load_rgb(path, stat.st_mtime_ns, stat.st_size)
+    return _load_rgb(path, stat.st_mtime_ns, stat.st_size, linear)
 
 
 @functools.lru_cache(maxsize=32)
-def _load_rgb(path: str, mtime_ns: int, size: int) -> np.ndarray:
+def _load_rgb(path: str, mtime_ns: int, size: int, linear: bool) -> np.ndarray:
     image = _decode_rgb(path)
+    if linear:
+        image = srgb_to_linear(image)
     image.setflags(write=False)
     return image
 

@@ -16,6 +16,7 @@ import numpy as np
 from bsdl import nodes as n
 from bsdl.pose import PosedMaterial
 
+from .colours import srgb_to_linear
 from .plugins import CELL_NUDGE, UNLIT_SAMPLING_WEIGHT, matrix_string
 
 EMITTER_KEY = "__emitter__"
@@ -55,6 +56,7 @@ class _Context:
     ambient: Color | None
     python_plugins: bool
     keys_only: bool = False  # material_key: skip building dicts (no mitsuba, no files)
+    srgb: bool = False  # material colours are sRGB-encoded values, decoded to linear (bsdf_for)
 
 
 @dataclass(slots=True)
@@ -106,6 +108,53 @@ def _flatten(items: Sequence[n.Material]) -> list[n.Material]:
     return out
 
 
+# ------------------------------------------------------------------------------ colours
+
+
+def _unit(x: float) -> float:
+    return min(max(float(x), 0.0), 1.0)
+
+
+def _colour(color: Sequence[float], ctx: _Context) -> list[float]:
+    """A BSDL colour as the renderer's linear value (decoded when ctx.srgb)."""
+    return [float(c) for c in (srgb_to_linear(np.asarray(color, dtype=float)) if ctx.srgb else color)]
+
+
+def _reflectance(color: Sequence[float], ctx: _Context) -> dict:
+    """A BSDL colour used as a reflectance: clamped to [0, 1] (Mitsuba refuses others: a surface
+    cannot reflect more light than it receives; `range_warnings` tells the user), then decoded."""
+    return _rgb(_colour([_unit(c) for c in color], ctx))
+
+
+def _clamped(values: Sequence[float]) -> list[float] | None:
+    """The values clamped to [0, 1], or None when they are inside already."""
+    return None if all(0.0 <= float(v) <= 1.0 for v in values) else [_unit(v) for v in values]
+
+
+def _numbers(values: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{float(v):g}" for v in values) + "]" if len(values) > 1 else f"{float(values[0]):g}"
+
+
+_REFLECTS = "a surface cannot reflect more light than it receives"
+_GLASS = "Mitsuba's glass needs a positive index"
+
+
+def _range_problems(m: n.Material) -> list[tuple[str, str]]:
+    """What of `m` lies outside what the path tracer's BSDFs accept, what it becomes, and why."""
+    checked: list[tuple[str, Sequence[float]]] = []
+    if isinstance(m, (n.Matte, n.Phong, n.Whitted)):
+        checked.append(("diffuse", m.diffuse))
+    if isinstance(m, n.Whitted):
+        checked += [("reflectivity", (m.reflectivity,)), ("transparency", (m.transparency,))]
+    if isinstance(m, n.PolygonMapper):
+        checked.append(("reflectivity", (m.reflectivity,)))
+    problems = [(f"{name} {_numbers(values)} to {_numbers(fixed)}", _REFLECTS) for name, values in checked
+                if (fixed := _clamped(values)) is not None]
+    if isinstance(m, n.Whitted) and m.transparency > 0.0 and m.refraction_index <= 0.0:
+        problems.append((f"refractionIndex {float(m.refraction_index):g} to 1", _GLASS))
+    return problems
+
+
 # ------------------------------------------------------------------------------ pieces
 
 
@@ -116,27 +165,34 @@ def _emission(color: Sequence[float]) -> dict | None:
 def _ambient_emission(ka: Sequence[float], ctx: _Context) -> dict | None:
     if ctx.ambient is None:
         return None
-    return _emission([a * b for a, b in zip(ka, ctx.ambient, strict=True)])
+    return _emission([a * b for a, b in zip(_colour(ka, ctx), ctx.ambient, strict=True)])
 
 
-def _phong(kd: dict, m: n.Phong | n.PolygonMapper, ks: Sequence[float], ctx: _Context) -> dict:
+def _phong(kd: dict, specpow: int, ks: Sequence[float], ctx: _Context) -> dict:
+    """Classic Phong with linear `ks` (unbounded: BOOGA's highlight is not energy-normalised, and
+    `boogaphong` takes any value; only the built-in stand-in needs [0, 1])."""
     if not ctx.python_plugins:
         # Built-in stand-in: Beckmann alpha = sqrt(2/(n+2)) matches the lobe width; the highlight is
         # much weaker (Fresnel-weighted coating), see the package docstring.
-        alpha = math.sqrt(2.0 / (max(int(m.specpow), 0) + 2.0))
+        alpha = math.sqrt(2.0 / (max(int(specpow), 0) + 2.0))
         return {"type": "roughplastic", "distribution": "beckmann", "alpha": alpha, "diffuse_reflectance": kd,
-                "specular_reflectance": _rgb([min(float(s), 1.0) for s in ks])}
-    return {"type": "boogaphong", "kd": kd, "ks": _rgb(ks), "n": float(m.specpow), "absolute": True}
+                "specular_reflectance": _rgb([_unit(s) for s in ks])}
+    return {"type": "boogaphong", "kd": kd, "ks": _rgb(ks), "n": float(specpow), "absolute": True}
 
 
-def _whitted_bsdf(m: n.Whitted) -> dict:
-    r, t = float(m.reflectivity), float(m.transparency)
+def _whitted_bsdf(m: n.Whitted, ctx: _Context) -> dict:
+    # Blend weights must lie in [0, 1] and Mitsuba's dielectric needs a positive index.
+    r, t = _unit(m.reflectivity), _unit(m.transparency)
+    index = float(m.refraction_index) if m.refraction_index > 0.0 else 1.0
+    diffuse = _diffuse(_reflectance(m.diffuse, ctx))
+    glass = {"type": "dielectric", "int_ior": index, "ext_ior": 1.0}
+    if ctx.python_plugins and (r > 0.0 or t > 0.0):
+        # BOOGA's miss rule: r and t count only where their ray hits something (the plugin tests).
+        return {"type": "boogawhitted", "reflectivity": r, "transparency": t, "eta": index,
+                "diffuse": diffuse, **({"mirror": _mirror()} if r > 0.0 else {}), **({"glass": glass} if t > 0.0 else {})}
     wd = (1.0 - r) * (1.0 - t)
     total = wd + r + t  # = 1 + r*t: BOOGA's weights, normalised so that no energy is created
-    parts = [(w / total, b) for w, b in ((wd, _diffuse(_rgb(m.diffuse))), (r, _mirror()),
-                                         (t, {"type": "dielectric", "int_ior": float(m.refraction_index),
-                                              "ext_ior": 1.0}))
-             if w > 0.0]
+    parts = [(w / total, b) for w, b in ((wd, diffuse), (r, _mirror()), (t, glass)) if w > 0.0]
     weight, bsdf = parts[0]  # wd + r + t > 0 always
     for w, nxt in parts[1:]:
         weight += w
@@ -189,7 +245,7 @@ def _checker(m: n.Checker, to_owner: np.ndarray, ctx: _Context) -> _Built:
 
 def _polygonmapper(m: n.PolygonMapper, to_owner: np.ndarray, ctx: _Context) -> _Built:
     to_texture = np.linalg.inv(ctx.owner_to_world @ to_owner)
-    r = float(m.reflectivity)
+    r = _unit(m.reflectivity)  # a blend weight
     key = ("polygonmapper", m.image_path, float(m.xratio), float(m.yratio), float(m.beta), tuple(m.displacement),
            None if m.normal is None else tuple(m.normal), tuple(m.ambient), tuple(m.specular), int(m.specpow), r,
            _rounded(to_texture))
@@ -198,18 +254,19 @@ def _polygonmapper(m: n.PolygonMapper, to_owner: np.ndarray, ctx: _Context) -> _
     if ctx.python_plugins:
         texture = {"type": "boogaplanar", "filename": m.image_path, "to_texture": matrix_string(to_texture),
                    "xratio": float(m.xratio), "yratio": float(m.yratio), "beta": float(m.beta),
-                   "dx": float(m.displacement[0]), "dy": float(m.displacement[1])}
+                   "dx": float(m.displacement[0]), "dy": float(m.displacement[1]), "srgb": ctx.srgb}
         if m.normal is not None:
             texture["normal"] = " ".join(repr(float(x)) for x in m.normal)
     else:
         from .images import load_rgb
 
-        texture = _rgb(load_rgb(m.image_path).reshape(-1, 3).mean(axis=0))  # no projection: the mean colour
+        # No projection: the mean colour (of the decoded image, like the plugin's lookups).
+        texture = _rgb(load_rgb(m.image_path, linear=ctx.srgb).reshape(-1, 3).mean(axis=0))
     if r > 0.0:
         # colour = (1-r)*T*lights + r*C_r + Ks*|R.V|^n: the blend scales the lit part by (1-r),
         # so its ks is divided by (1-r) to keep Ks whole (r = 1 leaves the mirror only).
         if r < 1.0 and any(m.specular):
-            lit = _phong(texture, m, [s / (1.0 - r) for s in m.specular], ctx)
+            lit = _phong(texture, m.specpow, [s / (1.0 - r) for s in _colour(m.specular, ctx)], ctx)
         else:
             lit = _diffuse(texture)
         bsdf = {"type": "blendbsdf", "weight": r, "bsdf_0": lit, "bsdf_1": _mirror()}
@@ -224,39 +281,43 @@ def _build(items: Sequence[n.Material], to_owner: np.ndarray, ctx: _Context) -> 
         return _Built(_black(), _emission(ctx.background), ("background",))
     m, to_owner = found
     if isinstance(m, n.Constant):
-        return _Built(_black(), _emission(m.color), ("constant", tuple(m.color)))
+        return _Built(_black(), _emission(_colour(m.color, ctx)), ("constant", tuple(m.color)))
     if isinstance(m, n.Matte):
-        return _Built(_diffuse(_rgb(m.diffuse)), _ambient_emission(m.ambient, ctx),
+        return _Built(_diffuse(_reflectance(m.diffuse, ctx)), _ambient_emission(m.ambient, ctx),
                       ("matte", tuple(m.ambient), tuple(m.diffuse)))
     if isinstance(m, n.Phong):
         key = ("phong", tuple(m.ambient), tuple(m.diffuse), tuple(m.specular), int(m.specpow))
+        kd = _reflectance(m.diffuse, ctx)
         # No specular: the built-in diffuse is the same BRDF and the fastest.
-        bsdf = _phong(_rgb(m.diffuse), m, m.specular, ctx) if any(m.specular) else _diffuse(_rgb(m.diffuse))
+        bsdf = _phong(kd, m.specpow, _colour(m.specular, ctx), ctx) if any(m.specular) else _diffuse(kd)
         return _Built(bsdf, _ambient_emission(m.ambient, ctx), key)
     if isinstance(m, n.Whitted):
         key = ("whitted", tuple(m.ambient), tuple(m.diffuse), float(m.reflectivity), float(m.transparency),
                float(m.refraction_index))
-        return _Built(_whitted_bsdf(m), _ambient_emission(m.ambient, ctx), key)
+        return _Built(_whitted_bsdf(m, ctx), _ambient_emission(m.ambient, ctx), key)
     if isinstance(m, n.Checker):
         return _checker(m, to_owner, ctx)
     if isinstance(m, n.PolygonMapper):
         return _polygonmapper(m, to_owner, ctx)
     # Shader (and any texture without a mapping): visible, and reported by fallback_reason.
-    return _Built(_diffuse(_rgb(FALLBACK_GREY)), None, ("fallback",))
+    return _Built(_diffuse(_reflectance(FALLBACK_GREY, ctx)), None, ("fallback",))
 
 
 # ------------------------------------------------------------------------------ public API
 
 
 def bsdf_for(material: PosedMaterial | None, background: Sequence[float], ambient: Sequence[float] | None = None,
-             *, python_plugins: bool = True) -> dict:
+             *, python_plugins: bool = True, srgb: bool = False) -> dict:
     """A Mitsuba BSDF dict for `load_dict`. When the surface shows an unlit colour (constant, no
     material, Ka*A given `ambient` from `ambient_radiance`) it also holds EMITTER_KEY: an emitter
     dict the caller must pop (`split_emitter`) and attach to the shape as its "emitter".
-    `python_plugins=False` uses built-in plugins only (faster in scalar variants, less faithful)."""
+    `python_plugins=False` uses built-in plugins only (faster in scalar variants, less faithful).
+    `srgb=True` reads the material's colours (and images) as sRGB-encoded values and decodes them
+    (`srgb_to_linear`); `background` and `ambient` are used as given (linear: decode them first).
+    Reflectances outside [0, 1] are clamped either way (`range_warnings` says which)."""
     ctx = _Context(np.eye(4) if material is None else np.asarray(material.owner_to_world, dtype=float),
                    tuple(float(c) for c in background), None if ambient is None else tuple(float(c) for c in ambient),
-                   python_plugins)
+                   python_plugins, srgb=srgb)
     built = _build(() if material is None else material.materials, np.eye(4), ctx)
     bsdf = dict(built.bsdf)
     if built.emission is not None:
@@ -289,6 +350,21 @@ def ambient_radiance(ambient_lights: Sequence[tuple[float, Sequence[float]]]) ->
         for i in range(3):
             total[i] += float(luminance) * float(color[i])
     return total
+
+
+def range_warnings(material: PosedMaterial | None) -> list[str]:
+    """One warning per texture of `material` (those that decide its colour) with values the path
+    tracer's BSDFs cannot take (reflectances outside [0, 1]: BSDL allows `diffuse [1,.5,3]`), each
+    naming the texture's file and line and what it is rendered as. Emission is never clamped."""
+    if material is None:
+        return []
+    out = []
+    for m in dict.fromkeys(_reachable(material.materials)):  # a cell used twice is said once
+        problems = _range_problems(m)
+        if problems:
+            why = "; ".join(dict.fromkeys(reason for _, reason in problems))
+            out.append(f"{m.loc}: {m.keyword}: the path tracer clamps {', '.join(p for p, _ in problems)} ({why})")
+    return out
 
 
 def fallback_reason(material: PosedMaterial | None) -> str | None:

@@ -1,6 +1,8 @@
 """The Python Mitsuba plugins BOOGA's materials need (registered per variant by `register_plugins`).
 
 BSDF:     `boogaphong`  classic Phong: kd/pi + ks/pi * |R.V|^n / cos(N.L), cosine-sampled
+          `boogawhitted` diffuse + mirror + glass whose mirror and glass count only where their ray
+                        hits the scene (BOOGA's miss rule; the scene comes from `bind_scene`)
 Textures: `boogaplanar` polygonmapper's planar image projection (uv computed from the hit point)
           `boogachecker_texture` BOOGA's 3D cell choice between two child textures (only for the
                         emission of a checker nested in a checker; checkers otherwise use built-ins)
@@ -35,6 +37,7 @@ UNLIT_PDF = 1e20
 UNLIT_SAMPLING_WEIGHT = 1e-6
 
 _REGISTERED: set[str] = set()  # variants whose plugins are registered (Mitsuba keeps them per process)
+_CLASSES: dict[str, dict] = {}  # variant -> the plugin classes registered for it
 
 
 def matrix_string(m: np.ndarray) -> str:
@@ -63,7 +66,54 @@ def register_plugins() -> None:
     mi.register_texture("boogachecker_texture", lambda props: classes["checker_texture"](props))
     mi.register_texture("boogaplanar", lambda props: classes["planar"](props))
     mi.register_emitter("boogaunlit", lambda props: classes["unlit"](props))
+    mi.register_bsdf("boogawhitted", lambda props: classes["whitted"](props))
+    _CLASSES[variant] = classes
     _REGISTERED.add(variant)
+
+
+class _SceneRef:
+    """The loaded scene a `boogawhitted` BSDF casts its miss tests into. The BSDF lives inside
+    that scene, so holding the scene makes a reference cycle through C++ that Python's collector
+    cannot see (and mi.Scene takes no weak references): `bind_scene` therefore drops the scenes
+    that nobody but their own BSDFs holds any more, each time it binds a new one."""
+
+    __slots__ = ("scene",)
+
+    def __init__(self, scene) -> None:  # noqa: ANN001 - a mitsuba Scene
+        self.scene = scene
+
+
+_BOUND: list[_SceneRef] = []  # scenes whose whitted BSDFs hold them (released by bind_scene)
+# sys.getrefcount of a bound scene that only its _SceneRef holds: the ref's slot and the call's
+# own argument.
+_UNUSED_REFCOUNT = 2
+
+
+def bind_scene(scene) -> None:  # noqa: ANN001 - a mitsuba Scene
+    """Let the scene's `boogawhitted` BSDFs test their mirror and refraction rays against it
+    (BOOGA's "a secondary ray that misses adds nothing"); without a bound scene they act as if
+    every ray hit. Scenes bound before and no longer used elsewhere are released first."""
+    import mitsuba as mi
+
+    release_unused_scenes()
+    classes = _CLASSES.get(mi.variant())
+    if classes is None:
+        return
+    whitted = [bsdf for shape in scene.shapes() if isinstance(bsdf := shape.bsdf(), classes["whitted"])]
+    if whitted:
+        ref = _SceneRef(scene)
+        _BOUND.append(ref)
+        for bsdf in whitted:
+            bsdf.scene_ref = ref
+
+
+def release_unused_scenes() -> None:
+    """Free the bound scenes (bind_scene) that nothing but their own BSDFs holds any more."""
+    import sys
+
+    for ref in [r for r in _BOUND if sys.getrefcount(r.scene) <= _UNUSED_REFCOUNT]:
+        _BOUND.remove(ref)
+        ref.scene = None  # breaks the cycle: the scene, its shapes and BSDFs are freed
 
 
 def _define(mi):  # the mitsuba module of one variant; returns its classes
@@ -103,7 +153,9 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
         def __init__(self, props) -> None:
             mi.BSDF.__init__(self, props)
             self.kd = props.get_texture("kd", 0.0)
-            self.ks = props.get_texture("ks", 0.0)
+            # BOOGA's highlight is not energy-normalised and may exceed 1 (polygonmapper's ks/(1-r));
+            # it answers point lights only, so an unbounded ks cannot feed back through bounces.
+            self.ks = props.get_unbounded_texture("ks", 0.0)
             self.n = float(props.get("n", 1.0))
             self.absolute = bool(props.get("absolute", True))
             flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
@@ -216,7 +268,7 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
             self.beta = math.radians(float(props.get("beta", 0.0)))
             self.dx = float(props.get("dx", 0.0))
             self.dy = float(props.get("dy", 0.0))
-            pixels = load_rgb(props.get("filename"))
+            pixels = load_rgb(props.get("filename"), linear=bool(props.get("srgb", False)))
             self.image = mi.load_dict({"type": "bitmap", "data": mi.TensorXf(pixels), "raw": True,
                                        "filter_type": "bilinear", "wrap_mode": "repeat"})
 
@@ -291,5 +343,88 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
         def to_string(self) -> str:
             return "BoogaUnlit"
 
+    class Whitted(mi.BSDF):
+        """BOOGA's whitted: (1-t)(1-r) diffuse + r mirror + t glass, where r (t) counts only when the
+        mirror (refracted) ray hits something; a ray that leaves the scene adds nothing and leaves
+        the diffuse part undimmed. Weights normalised by their sum (no energy is created). The hit
+        tests need the scene the BSDF is in (`bind_scene`); unbound, every ray counts as a hit."""
+
+        def __init__(self, props) -> None:
+            mi.BSDF.__init__(self, props)
+            self.diffuse = props.get("diffuse")
+            self.r = float(props.get("reflectivity", 0.0))
+            self.t = float(props.get("transparency", 0.0))
+            self.eta = float(props.get("eta", 1.0))
+            self.lobes = [self.diffuse]
+            self.mirror = props.get("mirror") if self.r > 0.0 else None
+            self.glass = props.get("glass") if self.t > 0.0 else None
+            self.lobes += [b for b in (self.mirror, self.glass) if b is not None]
+            self.scene_ref = None
+            self.m_components = [b.flags(i) for b in self.lobes for i in range(b.component_count())]
+            flags = 0
+            for c in self.m_components:
+                flags |= c
+            self.m_flags = flags
+
+        def _hits(self, si, d_local, active):
+            scene = None if self.scene_ref is None else self.scene_ref.scene
+            if scene is None:
+                return True
+            return scene.ray_test(si.spawn_ray(si.to_world(d_local)), active)
+
+        def weights(self, si, active):
+            """(diffuse, mirror, glass) weights at `si` for its incoming direction."""
+            r, t = mi.Float(0.0), mi.Float(0.0)
+            if self.mirror is not None:
+                hit = self._hits(si, mi.Vector3f(-si.wi.x, -si.wi.y, si.wi.z), active)
+                r = pick(hit, mi.Float(self.r), mi.Float(0.0))
+            if self.glass is not None:
+                _, cos_t, _, eta_ti = mi.fresnel(mi.Frame3f.cos_theta(si.wi), self.eta)
+                # Total internal reflection spawns no refracted ray (cos_t = 0): no contribution.
+                hit = self._hits(si, mi.refract(si.wi, cos_t, eta_ti), active & (cos_t != 0.0))
+                t = pick(hit & (cos_t != 0.0), mi.Float(self.t), mi.Float(0.0))
+            wd = (1.0 - r) * (1.0 - t)
+            total = wd + r + t
+            return wd / total, r / total, t / total
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            wd, wr, wt = self.weights(si, active)
+            # One lobe per sample, chosen with probability equal to its weight, so that each lobe's
+            # own sample weight (f cos / pdf) is the mixture's.
+            bs, value = self.diffuse.sample(ctx, si, sample1 / dr.maximum(wd, 1e-8), sample2, active & (sample1 < wd))
+            bs.pdf *= wd  # the other lobes are delta: the mixture's density is the diffuse one's share
+            if self.mirror is not None:
+                m = active & (sample1 >= wd) & (sample1 < wd + wr)
+                bs_m, value_m = self.mirror.sample(ctx, si, (sample1 - wd) / dr.maximum(wr, 1e-8), sample2, m)
+                bs, value = pick(m, bs_m, bs), pick(m, value_m, value)
+            if self.glass is not None:
+                g = active & (sample1 >= wd + wr)
+                bs_g, value_g = self.glass.sample(ctx, si, (sample1 - wd - wr) / dr.maximum(wt, 1e-8), sample2, g)
+                bs, value = pick(g, bs_g, bs), pick(g, value_g, value)
+            return bs, value
+
+        def eval(self, ctx, si, wo, active=True):
+            wd, _, _ = self.weights(si, active)
+            return wd * self.diffuse.eval(ctx, si, wo, active)  # mirror and glass are delta: 0 here
+
+        def pdf(self, ctx, si, wo, active=True):
+            wd, _, _ = self.weights(si, active)
+            return wd * self.diffuse.pdf(ctx, si, wo, active)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            wd, _, _ = self.weights(si, active)
+            value, pdf = self.diffuse.eval_pdf(ctx, si, wo, active)
+            return wd * value, wd * pdf
+
+        def eval_diffuse_reflectance(self, si, active=True):
+            wd, _, _ = self.weights(si, active)
+            return wd * self.diffuse.eval_diffuse_reflectance(si, active)
+
+        def traverse(self, callback) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return f"BoogaWhitted[reflectivity={self.r}, transparency={self.t}, eta={self.eta}]"
+
     return {"phong": Phong, "checker_texture": CheckerTexture, "planar": Planar,
-            "unlit": Unlit}
+            "unlit": Unlit, "whitted": Whitted}
