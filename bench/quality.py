@@ -5,6 +5,8 @@ preset on a larger corpus scene too.
 
     .venv/bin/python bench/quality.py                 # the preset table (README)
     .venv/bin/python bench/quality.py --explore       # candidate settings, rendered in-process
+    .venv/bin/python bench/quality.py --explore final # candidates for issue 15's `final` (aux spp too)
+    .venv/bin/python bench/quality.py --frame-costs   # a worker's whole frame, raw against denoised
 
 References: 1024 spp, no denoising, frames 0, 0.5, 12 and 12.5, cached in bench/out/quality-ref/
 (delete the folder after changing the renderer). Lower-resolution presets are upsampled
@@ -146,12 +148,27 @@ def presets_table(frames: int, larger_frames: int) -> None:
     print(f"reference pair's own flicker over the static pixels: {e['flicker_floor']:.4f}")
 
 
-def explore(threads: int) -> None:
+# (spp, resolution scale, max depth, denoise: None or OIDN's model, aux-pass samples cap)
+CANDIDATES = {
+    "presets": [(spp, 1.0, 6, dn, 4) for spp in (4, 8, 12, 16, 24, 32) for dn in (None, "high", "fast")]
+    + [(8, 1.0, 4, "fast", 4), (16, 1.0, 4, None, 4)]
+    + [(spp, 0.5, 4, dn, 4) for spp in (4, 8) for dn in (None, "fast")]
+    + [(spp, 0.25, 3, dn, 4) for spp in (1, 2, 4) for dn in (None, "fast")],
+    # Issue 15: a clean final frame in less time than POV-Ray's. Cheaper denoising (the aux pass
+    # at 1 sample, fewer colour samples), shallower paths, and no denoising at all.
+    "final": [(spp, 1.0, 6, None, 4) for spp in (2, 4, 6, 8, 12, 16)]
+    + [(8, 1.0, 6, "fast", aux) for aux in (4, 2, 1)]
+    + [(spp, 1.0, 6, "fast", 1) for spp in (1, 2, 4)]
+    + [(8, 1.0, depth, None, 4) for depth in (2, 3, 4)] + [(4, 1.0, 3, "fast", 1), (8, 1.0, 3, "fast", 1)],
+}
+
+
+def explore(threads: int, which: str = "presets") -> None:
     """Candidate settings rendered in this process (threads like one farm worker): per-frame
     render + denoise seconds and the errors, to choose the presets from."""
     from bsdl.parser import parse
     from bsdl.pose import pose
-    from renderfarm.frame.denoise import AUX_SPP
+    from renderfarm.frame import denoise
     from renderfarm.frame.render import frame_seed, render_posed
     from renderfarm.scene import backend
     from renderfarm.scene.translate import RenderSettings
@@ -159,15 +176,12 @@ def explore(threads: int) -> None:
     refs = references()
     mi = backend.activate(backend.choose("auto"), threads)
     scene = parse(SWING)
-    # (spp, resolution scale, max depth, denoise: None or OIDN's model)
-    candidates = [(spp, 1.0, 6, dn) for spp in (4, 8, 12, 16, 24, 32) for dn in (None, "high", "fast")]
-    candidates += [(8, 1.0, 4, "fast"), (16, 1.0, 4, None)]
-    candidates += [(spp, 0.5, 4, dn) for spp in (4, 8) for dn in (None, "fast")]
-    candidates += [(spp, 0.25, 3, dn) for spp in (1, 2, 4) for dn in (None, "fast")]
     print(f"explore: swing at {SIZE}x{SIZE} x scale, {threads} render thread(s), per-frame seconds in process")
-    print(f"{'spp':>4} {'scale':>5} {'depth':>5} {'denoise':>7} {'s/frame':>8} {'FLIP':>7} {'PSNR':>6} {'flicker':>8}"
-          f"   (aux pass at min(spp, {AUX_SPP}) samples)")
-    for spp, scale, depth, dn in candidates:
+    print(f"{'spp':>4} {'scale':>5} {'depth':>5} {'denoise':>7} {'aux':>4} {'s/frame':>8} {'FLIP':>7} {'PSNR':>6} "
+          f"{'flicker':>8}   (aux: the albedo/normal pass's samples, min(spp, aux))")
+    default_aux = denoise.AUX_SPP
+    for spp, scale, depth, dn, aux in CANDIDATES[which]:
+        denoise.AUX_SPP = aux  # aux_spp() reads it on each call
         settings = RenderSettings(spp=spp, max_depth=depth, resolution_scale=scale, denoise=dn is not None,
                                   denoise_quality=dn or "high")
         got, times = {}, []
@@ -177,19 +191,65 @@ def explore(threads: int) -> None:
             got[f] = render_posed(posed, replace(settings, seed=frame_seed(SWING.stem, f)), mi).image[..., :3]
             times.append(time.perf_counter() - t)
         e = errors(got, refs)
-        print(f"{spp:4d} {scale:5.2f} {depth:5d} {dn or '-':>7} {np.median(times):8.3f} {e['flip']:7.4f} "
-              f"{e['psnr']:6.2f} {e['flicker']:8.4f}", flush=True)
+        print(f"{spp:4d} {scale:5.2f} {depth:5d} {dn or '-':>7} {min(spp, aux) if dn else '-':>4} "
+              f"{np.median(times):8.3f} {e['flip']:7.4f} {e['psnr']:6.2f} {e['flicker']:8.4f}", flush=True)
+    denoise.AUX_SPP = default_aux
+
+
+def frame_costs(threads: int, frames: int = 6) -> None:
+    """A farm worker's whole frame (render_frame: pose, render, denoising, the EXR written and
+    fsynced) at 512x512, 8 spp, depth 6, raw and denoised alternately, with the EXR write timed
+    on its own: what denoising adds to a frame beyond the in-process render of --explore."""
+    from bsdl.parser import parse
+    from renderfarm.frame import render
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import RenderSettings
+
+    mi = backend.activate(backend.choose("auto"), threads)
+    scene = parse(SWING)
+    writes: list[float] = []
+    write_exr = render.write_exr
+
+    def timed_write(*args, **kwargs) -> None:  # noqa: ANN002, ANN003 - write_exr's own
+        t = time.perf_counter()
+        write_exr(*args, **kwargs)
+        writes.append(time.perf_counter() - t)
+
+    render.write_exr = timed_write
+    seconds: dict[bool, list[float]] = {False: [], True: []}
+    write_seconds: dict[bool, list[float]] = {False: [], True: []}
+    sizes: dict[bool, int] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(frames):
+            for denoised in (False, True):
+                settings = RenderSettings(spp=8, max_depth=6, resolution=(SIZE, SIZE), denoise=denoised,
+                                          denoise_quality="fast")
+                path = Path(tmp) / f"{k}-{denoised}.exr"
+                t = time.perf_counter()
+                render.render_frame(scene, k / 2, settings, path, mi, variant=mi.variant())
+                if k:  # the first of each compiles kernels and builds the denoiser
+                    seconds[denoised].append(time.perf_counter() - t)
+                    write_seconds[denoised].append(writes[-1])
+                sizes[denoised] = path.stat().st_size
+    render.write_exr = write_exr
+    print(f"frame costs: swing {SIZE}x{SIZE}, 8 spp, depth 6, {threads} thread(s), median of {frames - 1} frames")
+    for denoised in (False, True):
+        print(f"  {'denoised (fast)' if denoised else 'raw':<16} frame {np.median(seconds[denoised]):.3f} s, "
+              f"EXR write {np.median(write_seconds[denoised]):.3f} s, {sizes[denoised] / 1e6:.1f} MB")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--explore", action="store_true")
+    ap.add_argument("--explore", nargs="?", const="presets", choices=sorted(CANDIDATES), default=None)
+    ap.add_argument("--frame-costs", action="store_true")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--larger-frames", type=int, default=8)
     args = ap.parse_args()
-    if args.explore:
-        explore(args.threads)
+    if args.frame_costs:
+        frame_costs(args.threads)
+    elif args.explore:
+        explore(args.threads, args.explore)
     else:
         presets_table(args.frames, args.larger_frames)
 

@@ -2,6 +2,9 @@
 corpus looks like what the original drew.
 
     python -m renderfarm.checks.gallery [SCENE_OR_FOLDER ...] [--size 160] [--spp 16] [--out gallery.png]
+                                        [--view srgb|booga]
+
+Each tile is shown through the view its frame records (the render's default) unless --view says.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ from bsdl.parser import parse
 from bsdl.pose import pose
 from renderfarm.frame.render import render_frame
 from renderfarm.io.exr import read_exr
-from renderfarm.io.tonemap import to_srgb8, write_png
+from renderfarm.io.tonemap import to_display8, write_png
+from renderfarm.io.views import VIEWS, header_view
 from renderfarm.scene import backend
 from renderfarm.scene.translate import RenderSettings
 
@@ -41,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--frame", type=float, default=0.0)
     ap.add_argument("--out", default="gallery.png")
+    ap.add_argument("--view", choices=VIEWS, default=None)
     args = ap.parse_args(argv)
     choice = backend.choose("auto")
     mi = backend.activate(choice)
@@ -56,8 +61,8 @@ def main(argv: list[str] | None = None) -> int:
                                       Path(tmp) / "frame.exr", mi, variant=choice.variant)
             except BSDLError:
                 continue  # fragments for #include
-            image, _ = read_exr(result.path)
-            tiles.append(to_srgb8(image[..., :3]))
+            image, header = read_exr(result.path)
+            tiles.append(to_display8(image[..., :3], args.view or header_view(header, result.path)))
             names.append(str(path))
     if not tiles:
         print("no renderable scenes", file=sys.stderr)

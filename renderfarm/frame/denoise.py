@@ -42,8 +42,10 @@ AUX_SPP = 4
 def aux_spp(spp: int) -> int:
     """Samples for the aux pass: at most AUX_SPP. The albedo and normal need only the edges'
     coverage; 4 samples under an 8-spp colour changed nothing measurable (FLIP 0.0225 against
-    0.0224 at 512x512) and save 10 % of a final frame in llvm, and in scalar_rgb, where the aov
-    integrator costs ~10x a path render, most of the denoising's cost."""
+    0.0224 at 512x512) and save 10 % of a denoised frame in llvm, and in scalar_rgb, where the
+    aov integrator costs ~10x a path render, most of the denoising's cost. 1 sample saves
+    another ~5 % of a denoised frame for 0.4 dB of PSNR at the edges (bench/README.md, POV-Ray):
+    too little to matter against OIDN's own cost, so 4 stay."""
     return min(spp, AUX_SPP)
 
 

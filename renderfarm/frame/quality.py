@@ -2,16 +2,26 @@
 together (`--quality preview|draft|final`); any option given explicitly overrides its part.
 
 Chosen from `bench/quality.py` (the swing, 48 frames at 512x512 through the farm with two
-workers, against 1024-spp references; bench/README.md has the tables and the exploration):
+workers, against 1024-spp references) and, for `final`, `bench/povray.py` (the same frames in
+POV-Ray 3.7 and render-anim side by side in one run; bench/README.md has the tables):
 
-    preview  a quarter of the resolution, 4 spp, depth 3, no denoising: 0.029 s per frame, a
+    preview  a quarter of the resolution, 4 spp, depth 3, no denoising: 0.027 s per frame, a
              recognisable frame for checking framing and motion (denoising cost 2.5x the time
              at this size and won nothing)
     draft    half the resolution, 8 spp, depth 4, OIDN's fast model: 0.12 s per frame
-    final    full resolution, 8 spp, depth 6, fast model: 0.44 s per frame (POV-Ray needs about
-             0.5 s for an antialiased frame here), FLIP 0.025 and flicker 0.0043 where 16 spp
-             undenoised gives 0.020 and 0.0083 at 0.56 s per frame and worker; OIDN's high model
-             costs 0.22 s more per frame and worker for FLIP 0.002 less
+    final    full resolution, 8 spp, depth 6, no denoising. The promise (issue 15): a clean frame
+             (FLIP < 0.05 against a converged render of the same integrator) in less time per
+             frame than POV-Ray's in the same run. Measured (medians of 3 interleaved runs of
+             48 frames): POV-Ray 0.408 s per frame, final 0.191 s (0.47x), FLIP 0.0254, flicker
+             0.0028 on a quiet machine; 0.521 against 0.339 s (0.65x) under other engineers'
+             load; on the bike (300x300, mirror floor) FLIP 0.031. The denoised 8 spp it
+             replaces took 0.97x POV-Ray's time quiet and 1.28-1.54x loaded, for FLIP 0.0279
+             and flicker 0.0019: in a worker the albedo/normal pass, OIDN's fast model (its
+             cheapest) and the three extra EXR layers cost 0.42 s per frame on top of a 0.36 s
+             frame, and at 8 spp the denoiser no longer wins on FLIP. `--denoise` still buys the
+             lower flicker at that price. Depth 3 saved nothing measurable on the swing and
+             loses the bike's mirror chains (FLIP 0.039); 4 spp (0.44x, FLIP 0.033, bike 0.045)
+             is too close to 0.05; 16 spp was slower than POV-Ray under load.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ class QualityPreset:
 PRESETS: dict[str, QualityPreset] = {
     "preview": QualityPreset("preview", 0.25, 4, 3, False),
     "draft": QualityPreset("draft", 0.5, 8, 4, True),
-    "final": QualityPreset("final", 1.0, 8, 6, True),
+    "final": QualityPreset("final", 1.0, 8, 6, False),
 }
 DEFAULT_PRESET = "final"
 DENOISE_QUALITIES = ("fast", "balanced", "high")  # OIDN's models, fastest first

@@ -1,1 +1,1 @@
-"""Files: atomic writes, EXR frames, tone mapping to 8-bit, the movie (the lowest layer)."""
+"""Files: atomic writes, EXR frames, views and tone mapping to 8-bit, stills, the movie (the lowest layer)."""

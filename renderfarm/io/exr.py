@@ -105,7 +105,7 @@ def metadata_of(header: dict[str, Any]) -> dict[str, Any]:
 
 
 def background_of(header: dict[str, Any], path: str | os.PathLike[str] = "") -> tuple[float, float, float]:
-    """The camera background a frame's header records (render_frame writes it)."""
+    """The background a frame's header records: the linear colour render_frame composited."""
     try:
         r, g, b = (float(c) for c in str(header["background"]).split())
     except (KeyError, ValueError):

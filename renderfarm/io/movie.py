@@ -1,5 +1,8 @@
 """EXR frames to a movie file: tone-map, stream raw RGB to imageio-ffmpeg's bundled ffmpeg.
 
+Frames are shown through one view (renderfarm.io.tonemap: "srgb" or the original's "booga"), the
+one their EXR headers record unless MovieSettings.view says otherwise.
+
 Two formats: "mp4" (H.264, libx264 crf 18, yuv420p, +faststart), the good default, and "mpg"
 (MPEG-1, mpeg1video -q:v 2), which every player since the 1990s opens. Frames are read and
 tone-mapped one at a time and written straight into ffmpeg's stdin, so memory use does not grow
@@ -27,7 +30,8 @@ import numpy as np
 from renderfarm.errors import RenderError
 
 from .exr import read_exr
-from .tonemap import to_srgb8
+from .tonemap import to_display8
+from .views import DEFAULT_VIEW, check_view, header_view
 
 FORMATS = ("mp4", "mpg")
 
@@ -52,13 +56,15 @@ class MovieError(RenderError):
 
 @dataclass(frozen=True)
 class MovieSettings:
-    """How to encode: frames per second, "mp4" or "mpg", exposure in stops, and whether missing
-    frames in the sequence are tolerated (noted) instead of an error."""
+    """How to encode: frames per second, "mp4" or "mpg", exposure in stops, whether missing
+    frames in the sequence are tolerated (noted) instead of an error, and the view (tonemap.VIEWS;
+    None: the one the frames' EXR headers record)."""
 
     fps: float = 24.0
     format: str = "mp4"
     exposure: float = 0.0
     allow_gaps: bool = False
+    view: str | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps) and self.fps > 0):
@@ -67,19 +73,25 @@ class MovieSettings:
             raise MovieError(f"movie format must be one of {', '.join(FORMATS)}, got {self.format!r}")
         if not math.isfinite(self.exposure):
             raise MovieError(f"movie exposure must be a finite number of stops, got {self.exposure!r}")
+        if self.view is not None:
+            try:
+                check_view(self.view)
+            except RenderError as err:
+                raise MovieError(f"movie {err}") from None
 
 
 @dataclass
 class MovieReport:
     """What was written. `frame_count` counts the frames in the file, `source_frames` the EXRs
     used; they differ by `duplicated` when MPEG-1 needed a standard rate (12 fps -> 24, x2).
-    `fps` is the file's frame rate."""
+    `fps` is the file's frame rate, `view` the view its frames were shown through."""
 
     path: Path
     frame_count: int
     source_frames: int
     fps: float
     duplicated: int = 1
+    view: str = DEFAULT_VIEW
     notes: list[str] = field(default_factory=list)
 
 
@@ -177,13 +189,32 @@ def find_gaps(values: Sequence[float], step: float) -> tuple[list[float], int, l
     return missing, count, off_grid
 
 
-def _exr_size(path: Path) -> tuple[int, int]:
-    """(width, height) from the EXR header alone, so size mismatches fail before encoding."""
+def _exr_header(path: Path) -> tuple[tuple[int, int], dict]:
+    """((width, height), the header) of an EXR, reading the header alone: size mismatches fail
+    before encoding, and the view is known before the first frame is shown."""
     import OpenEXR
 
     with OpenEXR.File(str(path), header_only=True) as f:
-        lo, hi = f.header()["dataWindow"]
-    return int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)
+        header = dict(f.header())  # a copy: the file's own lives only as long as the file is open
+    lo, hi = header["dataWindow"]
+    return (int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)), header
+
+
+def choose_view(recorded: Sequence[str], asked: str | None, notes: list[str]) -> str:
+    """The one view a movie shows all its frames through: `asked` if given, else the one the
+    frames record; when they disagree (frames rendered for another view stay current, since a
+    view changes no pixel), the most common one (the first frame's on a tie), with a note: a
+    movie must not change its look from one frame to the next."""
+    if asked is not None:
+        return asked
+    counts = Counter(recorded)
+    best = max(counts.values(), default=0)
+    view = next((v for v in recorded if counts[v] == best), DEFAULT_VIEW)
+    if len(counts) > 1:
+        spelled = ", ".join(f"{n} {v}" for v, n in counts.most_common())
+        notes.append(f"the frames record different views ({spelled}); the movie shows them all "
+                     f"as {view} (choose with --view)")
+    return view
 
 
 def _stderr_tail(fh: IO[bytes]) -> str:
@@ -259,11 +290,20 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
     # Sizes from the headers first: a wrong-size frame near the end fails in milliseconds, not
     # after encoding everything before it.
     sizes: list[tuple[int, int]] = []
+    views: list[str] = []
     for value, path in ordered:
         try:
-            sizes.append(_exr_size(path))
+            size, header = _exr_header(path)
         except Exception as exc:
             raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}") from None
+        try:
+            views.append(header_view(header, path))
+        except RenderError as err:  # a view this version does not know: fatal unless one is given
+            if settings.view is None:
+                raise MovieError(f"frame {_fmt(value)}: {err}") from None
+            views.append(settings.view)
+        sizes.append(size)
+    view = choose_view(views, settings.view, notes)
     width, height = sizes[0]
     for (value, path), size in zip(ordered, sizes):
         if size != (width, height):
@@ -328,9 +368,8 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
                 stored = header.get("frame")
                 if isinstance(stored, (int, float)) and abs(float(stored) - value) > 1e-6:
                     mislabelled.append(f"{path.name} says {_fmt(float(stored))}, given as {_fmt(value)}")
-                # NaN/inf (a stray firefly) would cast to arbitrary bytes; make them black/white.
-                rgb = np.nan_to_num(rgba[..., :3], nan=0.0, posinf=1.0, neginf=0.0)
-                pixels = np.ascontiguousarray(to_srgb8(rgb, settings.exposure))
+                # to_display8 shows NaN black and inf white (a stray firefly is no arbitrary byte).
+                pixels = np.ascontiguousarray(to_display8(rgba[..., :3], view, settings.exposure))
                 try:
                     proc.stdin.write(memoryview(pixels).cast("B"))
                 except (BrokenPipeError, OSError):
@@ -371,4 +410,4 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
     if written is None:
         written = expected  # ffmpeg's report is missing only if its log format changed
     return MovieReport(path=out_path, frame_count=written, source_frames=len(ordered),
-                       fps=float(out_rate), duplicated=duplicated, notes=notes)
+                       fps=float(out_rate), duplicated=duplicated, view=view, notes=notes)

@@ -11,6 +11,7 @@ import pytest
 
 from bsdl.parser import parse
 from bsdl.pose import pose
+from materials import srgb_to_linear
 from renderfarm.errors import RenderError
 from renderfarm.frame.denoise import AOVS, Denoiser, aux_integrator, aux_layers
 from renderfarm.scene import backend
@@ -57,7 +58,8 @@ def test_one_pass_render_is_rgba_then_albedo_then_normal(mi, swing):
     assert np.array_equal(image[..., :4], plain)  # the colour is the plain path render's, same seed
     ground = image[GROUND]
     assert ground[3] == 1.0
-    assert np.allclose(ground[4:7], [0.2, 0.5, 0.2], atol=1e-6)  # the lawn's matte diffuse colour
+    # The lawn's matte diffuse colour, as the path tracer reads it (an sRGB-encoded value).
+    assert np.allclose(ground[4:7], srgb_to_linear([0.2, 0.5, 0.2]), atol=1e-6)
     assert np.allclose(ground[7:10], [0.0, 0.0, 1.0], atol=1e-5)  # world-space normal of the floor
     assert np.all(image[0, 0] == 0.0)  # background: no alpha, no albedo, no normal
 
@@ -82,7 +84,7 @@ def test_aux_layers_are_zero_where_nothing_was_hit(mi, swing):
     assert albedo.shape == normal.shape == (SIZE, SIZE, 3)
     assert albedo.dtype == normal.dtype == np.float32
     assert np.all(rgba[0, 0] == 0) and np.all(albedo[0, 0] == 0) and np.all(normal[0, 0] == 0)
-    assert np.allclose(albedo[GROUND], [0.2, 0.5, 0.2], atol=1e-6)
+    assert np.allclose(albedo[GROUND], srgb_to_linear([0.2, 0.5, 0.2]), atol=1e-6)
 
 
 def test_aux_layers_keep_edge_coverage_and_clip_the_albedo():
@@ -109,7 +111,7 @@ def test_the_phong_albedo_is_its_diffuse_colour(mi, tmp_path: Path):
     desc = translate(pose(scene, 0.0), RenderSettings(spp=4, resolution=(8, 8),
                                                       python_plugins=mi.variant() != "scalar_rgb"))
     aux = np.array(mi.render(load(desc, mi), integrator=mi.load_dict(aux_integrator()), spp=4))
-    assert np.allclose(aux[4, 4, :3], [0.3, 0.5, 0.2], atol=1e-5)
+    assert np.allclose(aux[4, 4, :3], srgb_to_linear([0.3, 0.5, 0.2]), atol=1e-5)
 
 
 def test_denoising_brings_a_noisy_render_closer_to_a_converged_one(mi, swing):
@@ -184,7 +186,8 @@ def test_denoiser_errors_are_render_errors(monkeypatch):
 @pytest.mark.integration
 def test_a_render_that_needs_pyoidn_fails_before_any_frame_renders(tmp_path: Path) -> None:
     """With pyoidn hidden (a module shadowing it that fails to import), `render-anim` asked to
-    denoise exits 2 with the fix before rendering anything; --no-denoise renders."""
+    denoise exits 2 with the fix before rendering anything; without --denoise (the default
+    preset does not denoise) and with --no-denoise it renders."""
     import subprocess
 
     shadow = tmp_path / "shadow"
@@ -194,8 +197,9 @@ def test_a_render_that_needs_pyoidn_fails_before_any_frame_renders(tmp_path: Pat
     out = tmp_path / "out"
     args = [sys.executable, "-m", "renderfarm.cli", str(SWING), "--frames", "0", "--resolution", "16x16",
             "--spp", "1", "--out", str(out), "--no-movie", "--quiet"]
-    r = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    r = subprocess.run([*args, "--denoise"], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 2 and "pip install pyoidn" in r.stderr and "Traceback" not in r.stderr
     assert not list(out.glob("*.exr"))
-    r = subprocess.run([*args, "--no-denoise"], capture_output=True, text=True, env=env, timeout=300)
-    assert r.returncode == 0, r.stderr
+    for extra in ([], ["--no-denoise"]):
+        r = subprocess.run([*args, *extra, "--force"], capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 0, r.stderr

@@ -13,6 +13,7 @@ import pytest
 
 from bsdl.parser import parse
 from bsdl.pose import pose
+from materials import srgb_to_linear
 from renderfarm.farm.frames import frame_filename
 from renderfarm.frame.quality import DEFAULT_PRESET, PRESETS, resolve_quality
 from renderfarm.frame.render import render_posed
@@ -20,11 +21,13 @@ from renderfarm.io.exr import read_exr, write_exr
 from renderfarm.scene import backend
 from renderfarm.scene.translate import RenderSettings
 
+# The colours are sRGB-encoded (the path tracer decodes them): linear albedos .3,.6,.3 and
+# .8,.2,.2, bright enough for the indirect light's noise that denoising has to remove.
 SCENE = """using 3D;
 camera { perspective { eye [0,-12,3]; lookat [0,0,1]; resolution (40, 32); } background [.2,.2,.3]; }
 pointLight (1, [1,1,1]) { position [5,-10,10]; }
-polygon ([-5,-5,0],[5,-5,0],[5,5,0],[-5,5,0]) { matte { diffuse [.3,.6,.3]; } }
-move { action (0, 8) { direction ([4,0,0]); } sphere (1, [-2,0,1]) { matte { diffuse [.8,.2,.2]; } } }
+polygon ([-5,-5,0],[5,-5,0],[5,5,0],[-5,5,0]) { matte { diffuse [.584,.798,.584]; } }
+move { action (0, 8) { direction ([4,0,0]); } sphere (1, [-2,0,1]) { matte { diffuse [.906,.485,.485]; } } }
 """
 
 
@@ -42,7 +45,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 def test_presets_resolve_to_the_documented_settings() -> None:
     assert DEFAULT_PRESET == "final"
     expected = {"preview": (0.25, 4, 3, False, "fast"), "draft": (0.5, 8, 4, True, "fast"),
-                "final": (1.0, 8, 6, True, "fast")}
+                "final": (1.0, 8, 6, False, "fast")}
     for name, values in expected.items():
         q = resolve_quality(name)
         assert (q.resolution_scale, q.spp, q.max_depth, q.denoise, q.denoise_quality) == values
@@ -79,8 +82,8 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
                                                                               tmp_path: Path) -> None:
     out = tmp_path / "out"
     args = (str(scene_file), "--frames", "0:2", "--spp", "1", "--resolution", "160x128", "--out", str(out),
-            "--no-movie", "--quiet")
-    r = cli(*args)  # the default preset denoises
+            "--no-movie", "--quiet", "--denoise")
+    r = cli(*args)  # with the default preset's model
     assert r.returncode == 0, r.stderr
     path = out / frame_filename(1.0)
     final, header = read_exr(path)
@@ -92,7 +95,8 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
     assert np.array_equal(final[..., 3], raw[..., 3])  # coverage is kept, only the colour is denoised
     assert not np.array_equal(final[..., :3], raw[..., :3])
     assert np.all(albedo[0, 0] == 0) and np.all(raw[0, 0] == 0)  # the raw render has no background
-    assert np.array_equal(final[0, 0], np.float32([0.2, 0.2, 0.3, 0.0]))  # composited after denoising: exact
+    background = np.float32(srgb_to_linear([0.2, 0.2, 0.3]))  # the path tracer decodes colours
+    assert np.array_equal(final[0, 0, :3], background) and final[0, 0, 3] == 0.0  # composited after denoising: exact
     covered = raw[..., 3] == 1.0
     assert np.all(normal[0, 0] == 0) and covered.sum() > 100
     assert np.median(np.linalg.norm(normal[covered], axis=1)) == pytest.approx(1.0, abs=1e-3)  # unit normals
@@ -101,7 +105,7 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
             "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
     reference, _ = read_exr(tmp_path / "ref" / frame_filename(1.0))
-    raw_composited = raw[..., :3] + (1 - raw[..., 3:]) * np.array([0.2, 0.2, 0.3], dtype=np.float32)
+    raw_composited = raw[..., :3] + (1 - raw[..., 3:]) * background
     error_raw = np.abs(raw_composited - reference[..., :3]).mean()
     error_denoised = np.abs(final[..., :3] - reference[..., :3]).mean()
     # Measured 0.92 with the fast model on this low-noise scene (test_denoise checks denoising itself).
