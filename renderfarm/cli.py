@@ -18,7 +18,8 @@ import bsdl
 from bsdl.info import summarize
 from renderfarm.errors import RenderError
 from renderfarm.frame.quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
-from renderfarm.scene.backend import VARIANTS
+from renderfarm.io.views import VIEWS
+from renderfarm.scene.backend import INTEGRATORS, VARIANTS
 from renderfarm.versions import __version__, versions
 
 
@@ -260,7 +261,11 @@ RENDER_OPTIONS = [
                  help="Time samples per frame across the shutter."),
     click.option("--shutter", type=click.FloatRange(0.0), default=0.5, show_default=True,
                  help="Shutter interval in frames (with --motion-blur)."),
-    click.option("--compat", type=click.Choice(["booga"]), default=None, help="The original's animation numbers."),
+    click.option("--compat", type=click.Choice(["booga"]), default=None,
+                 help="The original's animation numbers and pictures (implies --integrator whitted)."),
+    click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
+                 help="path: Mitsuba's path tracer (the default); whitted: the original raytracer's shading "
+                      "(point lights without falloff, its shadows and mirrors; no noise, no denoising)."),
     click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: cores / --threads)."),
     click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker."),
     click.option("--force", is_flag=True, help="Re-render frames even if they are current."),
@@ -273,6 +278,10 @@ RENDER_OPTIONS = [
                       "once 3 frames are done; 0: never)."),
     click.option("--recycle-growth", type=click.IntRange(0), default=1024, show_default=True, metavar="MIB",
                  help="RSS growth in MiB since a worker started up after which it is replaced (0: never)."),
+    click.option("--view", type=click.Choice(VIEWS), default=None,
+                 help="How the frames are meant to be seen, recorded in each EXR for the movie and stills: "
+                      "srgb (the sRGB curve) or booga (the original's bytes: clip, x 255, no curve). "
+                      "Default: booga with --integrator whitted, srgb for the path tracer."),
     click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards."),
     click.option("--quiet", is_flag=True, help="No progress display."),
     click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output."),
@@ -312,11 +321,14 @@ def render(scene: str, **options: Any) -> None:
 
 def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: ANN202 - a farm.job.RenderJob
     """The RenderJob that `render`'s options describe."""
+    from dataclasses import replace
+
     from renderfarm.farm.frames import parse_frames
     from renderfarm.farm.job import DaskCluster, LocalWorkers, RenderJob, default_frames, default_out
     from renderfarm.farm.policy import RecyclePolicy
     from renderfarm.frame.quality import resolve_quality
     from renderfarm.io.movie import MovieSettings
+    from renderfarm.io.views import view_for
     from renderfarm.scene.translate import RenderSettings
 
     frames = default_frames(parsed) if o.frames_spec is None else parse_frames(o.frames_spec)
@@ -324,7 +336,11 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: AN
                              denoise_quality=o.denoise_quality, resolution_given=o.resolution is not None)
     settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(o.resolution),
                               compat=o.compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
-                              denoise_quality=preset.denoise_quality, time_limit=o.time_limit)
+                              denoise_quality=preset.denoise_quality, time_limit=o.time_limit,
+                              integrator=o.integrator or ("whitted" if o.compat == "booga" else "path"))
+    if settings.integrator == "whitted":
+        settings = replace(settings, denoise=False)  # nothing to denoise: no noise
+    settings = replace(settings, view=o.view or view_for(settings.integrator))
     recycle = RecyclePolicy(o.recycle_after, o.recycle_growth << 20)
     if o.scheduler or o.cluster:
         executor = DaskCluster(o.scheduler, _cluster_size(o.scheduler, o.cluster), o.shared_output, o.threads,
@@ -335,7 +351,7 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: AN
         executor = LocalWorkers(o.workers, o.threads, recycle, o.frame_timeout)
     return RenderJob(parsed, Path(scene), tuple(frames), Path(o.out_dir) if o.out_dir else default_out(scene),
                      settings, o.variant, o.preprocessor, o.seed, o.motion_blur, o.shutter, o.force, o.retries,
-                     executor, None if o.no_movie else MovieSettings())
+                     executor, None if o.no_movie else MovieSettings(view=o.view))
 
 
 class _RenderEvents:
@@ -393,7 +409,7 @@ def _print_movie(report: Any) -> None:
     """The movie's notes (duplicated frames, padding) and where it is."""
     for note in report.notes:
         click.echo(f"note: {note}", err=True)
-    click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps)")
+    click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps, view {report.view})")
 
 
 @main.command()
@@ -405,14 +421,40 @@ def _print_movie(report: Any) -> None:
 @click.option("--allow-gaps", is_flag=True, help="Assemble even if frames are missing from the sequence.")
 @click.option("--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Movie file (default: beside OUT_DIR, named after it).")
+@click.option("--view", type=click.Choice(VIEWS), default=None,
+              help="Show the frames through this view instead of the one their EXRs record.")
 @_user_errors
-def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None) -> None:
+def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None,
+          view: str | None) -> None:
     """(Re)assemble the movie from the EXR frames recorded in OUT_DIR's manifest."""
     from renderfarm.farm.job import assemble_movie
     from renderfarm.io.movie import MovieSettings
 
-    settings = MovieSettings(fps=fps, format=fmt, exposure=exposure, allow_gaps=allow_gaps)
+    settings = MovieSettings(fps=fps, format=fmt, exposure=exposure, allow_gaps=allow_gaps, view=view)
     _print_movie(assemble_movie(Path(out_dir), settings, output))
+
+
+@main.command()
+@click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--frames", "frames_spec", default=None, help="Frames to export (default: every finished frame).")
+@click.option("--output", "output", type=click.Path(file_okay=False), default=None,
+              help="Folder for the PNGs (default: beside OUT_DIR, OUT_DIR-stills or OUT_DIR-thumbnails).")
+@click.option("--view", type=click.Choice(VIEWS), default=None,
+              help="Show the frames through this view instead of the one each EXR records.")
+@click.option("--exposure", type=float, default=0.0, show_default=True, help="Exposure in stops.")
+@click.option("--thumbnail", "max_size", type=click.IntRange(1), default=None, metavar="PIXELS",
+              help="Thumbnails: shrink each frame to at most PIXELS on its longer side.")
+@_user_errors
+def stills(out_dir: str, frames_spec: str | None, output: str | None, view: str | None, exposure: float,
+           max_size: int | None) -> None:
+    """Write OUT_DIR's finished frames as PNG stills (8-bit bytes exactly as the view makes them)."""
+    from renderfarm.farm.frames import parse_frames
+    from renderfarm.farm.job import export_stills
+
+    frames = None if frames_spec is None else parse_frames(frames_spec)
+    report = export_stills(Path(out_dir), output, frames=frames, view=view, exposure=exposure, max_size=max_size)
+    views = ", ".join(f"{n} {v}" for v, n in report.views.most_common())
+    click.echo(f"{len(report.paths)} still(s) in {report.paths[0].parent} (view {views})")
 
 
 @main.command()
@@ -524,6 +566,9 @@ CHECK_OPTIONS = [
     click.option("--seed", type=int, default=None, help="With --update: base seed (default 0)."),
     click.option("--denoise", is_flag=True, default=None,
                  help="With --update: render checks through the denoiser (the raw layer is compared)."),
+    click.option("--compat", type=click.Choice(["booga"]), default=None,
+                 help="With --update: the original's numbers and pictures (implies --integrator whitted)."),
+    click.option("--integrator", type=click.Choice(INTEGRATORS), default=None, help="With --update: the integrator."),
     click.option("--snapshots-only", is_flag=True, help="Layer 1 only: compare posed scenes, render nothing."),
     click.option("--require-pixels", is_flag=True, help="Fail (exit 1) when the pixel layer is skipped."),
     click.option("--statistical", is_flag=True,
@@ -537,8 +582,8 @@ CHECK_OPTIONS = [
 @_options(CHECK_OPTIONS)
 @_user_errors
 def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, report_dir: str | None, variant: str,
-          spp: int | None, resolution: str | None, seed: int | None, denoise: bool | None, snapshots_only: bool,
-          require_pixels: bool, statistical: bool) -> None:
+          spp: int | None, resolution: str | None, seed: int | None, denoise: bool | None, compat: str | None,
+          integrator: str | None, snapshots_only: bool, require_pixels: bool, statistical: bool) -> None:
     """Check SCENE against golden posed-scene snapshots and pixel images: exit 0 pass, 1 fail, 2 error."""
     from dataclasses import replace
 
@@ -550,13 +595,14 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
         return
     frames = parse_frames(frames_spec) if frames_spec else None
     settings = None
-    if spp is not None or resolution is not None or seed is not None or denoise:
+    if spp is not None or resolution is not None or seed is not None or denoise or compat or integrator:
         if not update:
-            raise RenderError("--spp, --resolution, --seed and --denoise only apply with --update "
-                              "(a check renders with the golden's settings)")
+            raise RenderError("--spp, --resolution, --seed, --denoise, --compat and --integrator only apply with "
+                              "--update (a check renders with the golden's settings)")
         settings = GoldenSettings()
         settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
-                           base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise))
+                           base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise),
+                           compat=compat, integrator=integrator or ("whitted" if compat == "booga" else "path"))
     report = report_dir or str(Path("render") / "check" / Path(golden_dir).name)
     result = run_check(scene, golden_dir, frames=frames, update=update, variant=variant, report_dir=report,
                        settings=settings, pixels=not snapshots_only)

@@ -4,7 +4,7 @@ import functools
 
 from bsdl.cache import dist_info_version as _dist_info_version
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # 0.2: the whitted integrator, the original's text, sRGB-decoded colours in the path tracer
 
 
 @functools.cache  # installed versions do not change while a process runs

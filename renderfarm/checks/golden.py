@@ -235,6 +235,7 @@ class GoldenSettings:
     max_depth: int = 6
     base_seed: int = 0
     compat: str | None = None
+    integrator: str = "path"  # goldens written before the whitted integrator are path-traced
     # Render through the denoiser (the pipeline users run) but compare the raw layer: the raw
     # frame follows the sampling noise the tolerances and the statistical test are built on,
     # while the denoised one is a deterministic but biased function of it that changes with the
@@ -286,6 +287,7 @@ class CheckResult:
     messages: list[str] = field(default_factory=list)
     report: str | None = None
     variant: str | None = None
+    view: str = "srgb"  # how the rendered frames are meant to be seen (the report shows them so)
 
     @property
     def exit_code(self) -> int:
@@ -313,23 +315,30 @@ class CheckResult:
 
 
 def _render(scene, frames: list[float], gs: GoldenSettings, out_dir: Path, mi, variant: str  # noqa: ANN001
-            ) -> dict[float, np.ndarray]:
+            ) -> tuple[dict[float, np.ndarray], str]:
     """The golden's frames rendered as any render is (farm.job.run_job, in this process with the
-    active backend `mi`), each as the layer the golden compares: the raw one when denoised."""
+    active backend `mi`), each as the layer the golden compares (the raw one when denoised), and
+    the view the frames record (how a report shows them)."""
     from renderfarm.farm.frames import frame_filename
     from renderfarm.farm.job import InProcess, RenderJob, run_job
     from renderfarm.io.exr import read_exr
+    from renderfarm.io.views import DEFAULT_VIEW, header_view, view_for
     from renderfarm.scene.translate import RenderSettings
 
     settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat,
-                              denoise=gs.denoise)
+                              denoise=gs.denoise and gs.integrator == "path", integrator=gs.integrator,
+                              view=view_for(gs.integrator))  # as a render of the integrator records it
     job = RenderJob(scene, Path(scene.path), tuple(frames), out_dir, settings, variant=variant,
                     base_seed=gs.base_seed, force=True, retries=0, executor=InProcess(mi), movie=None)
     report = run_job(job).farm
     if report.failed or report.stopped:
         frame, why = next(iter(report.failed.items()), (frames[0], report.stopped))
         raise RenderError(f"frame {frame:g} did not render: {why}")
-    return {f: read_exr(out_dir / frame_filename(f), "raw" if gs.denoise else None)[0] for f in frames}
+    images, view = {}, DEFAULT_VIEW
+    for f in frames:
+        images[f], header = read_exr(out_dir / frame_filename(f), "raw" if gs.denoise else None)
+        view = header_view(header)  # one render's frames share their settings, the view too
+    return images, view
 
 
 def _activate(variant: str):  # noqa: ANN202 - (mi, variant)
@@ -395,7 +404,7 @@ def run_check(scene_path: str | Path, golden_dir: str | Path, *, frames: list[fl
                 from renderfarm.io.exr import read_exr
 
                 with tempfile.TemporaryDirectory(prefix="render-anim-check-") as tmp:
-                    images = _render(scene, [fc.frame for fc in result.frames], gs, Path(tmp), mi, used)
+                    images, result.view = _render(scene, [fc.frame for fc in result.frames], gs, Path(tmp), mi, used)
                 for fc in result.frames:
                     ref, _ = read_exr(golden_dir / f"{frame_stem(fc.frame)}.exr")
                     fc.golden_rgba, fc.result_rgba = ref, images[fc.frame]
@@ -450,7 +459,7 @@ def _update(scene, scene_path, golden_dir: Path, meta, frames, variant, settings
     images: dict[float, np.ndarray] = {}
     if pixels:
         with tempfile.TemporaryDirectory(prefix="render-anim-golden-") as tmp:
-            images = _render(scene, frames, settings, Path(tmp), mi, used)
+            images, _ = _render(scene, frames, settings, Path(tmp), mi, used)
     for f in frames:
         stem = frame_stem(f)
         (golden_dir / f"{stem}.json").write_text(snapshot_text(snapshot(scene, f, compat=settings.compat,
@@ -495,10 +504,12 @@ def perceptual_error(golden_rgb: np.ndarray, result_rgb: np.ndarray) -> tuple[np
 def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = None, amplify: float = 10.0) -> Path:
     """An HTML page in `out_dir` (index.html) with, per frame, reference, result and |difference|
     x `amplify` images, a mask of failing (red) and hard-failing (white) pixels, the numbers and the
-    snapshot differences. The result EXRs are kept beside it (to inspect or adopt)."""
+    snapshot differences. The result EXRs are kept beside it (to inspect or adopt). Reference and
+    result are shown through the frames' view (result.view); the difference, a diagnostic and no
+    picture, through the sRGB curve, which makes small differences visible."""
     from renderfarm.farm.frames import frame_stem
     from renderfarm.io.exr import write_exr
-    from renderfarm.io.tonemap import to_srgb8, write_png
+    from renderfarm.io.tonemap import to_display8, to_srgb8, write_png
 
     tol = tol or Tolerance()
     out_dir = Path(out_dir)
@@ -513,7 +524,8 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
             mask = np.zeros(g.shape, np.uint8)
             mask[failing] = (255, 0, 0)
             mask[hard] = (255, 255, 255)
-            images = {"reference": to_srgb8(g), "result": to_srgb8(r), f"difference x{amplify:g}": to_srgb8(d * amplify),
+            images = {"reference": to_display8(g, result.view), "result": to_display8(r, result.view),
+                      f"difference x{amplify:g}": to_srgb8(d * amplify),
                       "failing pixels": mask}
             flip_map, flip_mean = perceptual_error(g, r)
             if flip_map is not None:
@@ -541,7 +553,8 @@ def write_report(result: CheckResult, out_dir: Path, tol: Tolerance | None = Non
             "<style>body{font-family:sans-serif;background:#222;color:#ddd}figure{display:inline-block;margin:4px}"
             "img{image-rendering:pixelated;width:256px}.FAIL h2{color:#f66}.ok h2{color:#6c6}pre{white-space:pre-wrap}"
             f"</style><h1>{result.status.upper()}: {html.escape(result.scene)}</h1>"
-            f"<p>golden {html.escape(result.golden_dir)}, variant {html.escape(str(result.variant))}; "
+            f"<p>golden {html.escape(result.golden_dir)}, variant {html.escape(str(result.variant))}, "
+            f"view {html.escape(result.view)}; "
             f"tolerance: {html.escape(_fmt_tol(tol))}</p>" + "".join(rows)
             + "<p>" + "<br>".join(html.escape(m) for m in result.messages) + "</p>")
     path = out_dir / "index.html"

@@ -8,8 +8,9 @@ events. The CLI, the golden checks and the benchmarks all render through it.
 What a run does, in order: check that the scene has a camera at its first frame; choose the
 backend; lock the output folder (one writer per folder) and read its manifest (refusing a folder
 of another scene unless `force`); start the executor (local workers boot while the frames are
-fingerprinted here); render what is missing or stale through runner.run; then assemble the movie
-from every finished frame of the folder.
+fingerprinted here); translate and load the first frame here, so that what would fail every
+frame fails once, before any frame is handed out; render what is missing or stale through
+runner.run; then assemble the movie from every finished frame of the folder.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any
 import bsdl
 from renderfarm.errors import RenderError
 from renderfarm.io.movie import MovieReport, MovieSettings
+from renderfarm.io.stills import StillsReport
 from renderfarm.scene.translate import RenderSettings
 
 from .executor import Executor
@@ -155,6 +157,10 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
         cleanup_partial_files(job.out)
         executor = _start_executor(job, choice, manifest, pose_cache, emit)
         try:
+            # Before any frame is handed out, but after the local workers have been forked: drjit
+            # imported here first would make them spawn instead (measured: about 3x the cost of
+            # the check itself on a small job) and they boot while this runs.
+            _check_first_frame(job, choice, first)
             report = _render_frames(job, choice, manifest, executor, pose_cache, first, emit)
         finally:
             executor.shutdown()
@@ -180,6 +186,47 @@ def _first_pose(job: RenderJob, pose_cache: dict):  # noqa: ANN202 - a PosedScen
     if first.camera is None:
         raise RenderError(f"{job.scene_path}: {NO_CAMERA}")
     return first
+
+
+def _check_first_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 - a backend.Choice, a PosedScene
+    """Translate and load the first frame here, once per job, before any worker gets a frame
+    (translate.check_frame): what would fail every frame in the workers (a material Mitsuba
+    refuses) fails now, as one RenderError naming the scene file and line."""
+    if job.settings.integrator == "whitted":
+        _check_whitted_frame(job, choice, first)
+        return
+    from renderfarm.frame.render import frame_settings
+    from renderfarm.scene import backend
+    from renderfarm.scene.translate import check_frame
+
+    if isinstance(job.executor, InProcess):
+        mi = job.executor.mi
+    else:
+        # The process's variant if it has one (one per process; what is checked does not depend
+        # on it: the job's variant decides the materials through frame_settings), else the job's.
+        mi = backend.activate(backend.active_choice() or choice)
+    settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
+    try:
+        check_frame(first, settings, mi)
+    except RenderError as err:
+        raise RenderError(f"{job.scene_path}: {err}") from None
+
+
+def _check_whitted_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 - a backend.Choice, a PosedScene
+    """The whitted integrator runs on drjit's JIT backends only, and builds its own tables of the
+    frame (renderfarm.scene.booga): both are checked before any worker starts."""
+    from renderfarm.frame.render import frame_settings
+    from renderfarm.scene.booga import booga_scene
+
+    if choice.variant == "scalar_rgb":
+        raise RenderError("the whitted integrator needs Mitsuba's llvm or cuda variant, and this run has "
+                          f"scalar_rgb{' (' + choice.warning + ')' if choice.warning else ''}; "
+                          "`make setup` installs a libLLVM >= 17 for llvm")
+    settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
+    try:
+        booga_scene(first, settings)
+    except RenderError as err:
+        raise RenderError(f"{job.scene_path}: {err}") from None
 
 
 def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
@@ -250,7 +297,7 @@ def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executo
               "shutter": job.shutter if job.motion_blur > 1 else None, "versions": versions()}
     fingerprints = frame_fingerprints(job.scene, list(job.frames), settings, choice.variant, job.base_seed, run_fp,
                                       pose_cache)
-    for warning in fallback_warnings(first):
+    for warning in fallback_warnings(first, settings.integrator):
         emit("warning", {"message": warning, "source": "materials"})
     if settings.denoise:
         # Checked while the workers start up (the import loads OIDN, ~0.1 s), before any frame
@@ -267,17 +314,44 @@ def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executo
                on_event=emit)
 
 
+def _done_frames(out: Path, frames: list[float] | None = None) -> list[tuple[float, Path]]:
+    """(frame, EXR) of the output folder's finished frames (those of `frames` only, if given)."""
+    done = Manifest(out).done_frames()
+    if frames is not None:
+        wanted = set(frames)
+        done = [(f, p) for f, p in done if f in wanted]
+    if not done:
+        raise RenderError(f"{out}: no finished frames in its manifest"
+                          + ("" if frames is None else " among the frames asked for"))
+    return done
+
+
 def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None, *,
                    done: list[tuple[float, Path]] | None = None) -> MovieReport:
     """The movie of the finished frames of the output folder `out` (by default every frame its
-    manifest records as done), written beside it as <out>.<format> unless `path` is given."""
+    manifest records as done), written beside it as <out>.<format> unless `path` is given, shown
+    through settings.view (None: the view the frames' EXR headers record)."""
     from renderfarm.io.movie import assemble
 
     settings = settings or MovieSettings()
-    if done is None:
-        done = Manifest(out).done_frames()
-        if not done:
-            raise RenderError(f"{out}: no finished frames in its manifest")
+    done = _done_frames(out) if done is None else done
     movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
     return assemble(done, movie, settings)
+
+
+def export_stills(out: Path, dest: str | Path | None = None, *, frames: list[float] | None = None,
+                  view: str | None = None, exposure: float = 0.0, max_size: int | None = None) -> StillsReport:
+    """PNG stills of the finished frames of the output folder `out` (all, or those of `frames`),
+    one <frame stem>.png each in `dest` (default: <out>-stills beside `out`, <out>-thumbnails
+    with `max_size`), through `view` (None: each frame's recorded view); with `max_size` they
+    are thumbnails of at most that many pixels on the longer side."""
+    from renderfarm.io.stills import write_stills
+
+    from .frames import frame_stem
+
+    done = _done_frames(out, frames)
+    folder = Path(dest) if dest else out.parent / f"{out.name}-{'stills' if max_size is None else 'thumbnails'}"
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_stills([(exr, folder / f"{frame_stem(f)}.png") for f, exr in done], view=view, exposure=exposure,
+                        max_size=max_size)
 

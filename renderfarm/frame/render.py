@@ -13,9 +13,18 @@ import numpy as np
 import bsdl
 from bsdl.pose import PosedScene, pose
 from renderfarm.io.exr import write_exr
-from renderfarm.scene.translate import RenderSettings, TranslationMemo, load, resample_rows, translate
+from renderfarm.scene.booga import booga_scene
+from renderfarm.scene.translate import (
+    RenderSettings,
+    TranslationMemo,
+    background_radiance,
+    load,
+    resample_rows,
+    translate,
+)
 from renderfarm.versions import versions
 
+from . import whitted as whitted_integrator
 from .compositing import composite_background
 from .denoise import Denoiser, aux_integrator, aux_layers, aux_spp, denoise_frame
 
@@ -94,20 +103,29 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     resample = None
     colour, aux = _Accumulator(), _Accumulator()
     passes = 0
+    whitted = settings.integrator == "whitted"
+    denoise = settings.denoise and not whitted  # the whitted integrator has no noise to remove
     while True:
         for k in range(samples):
             if k < len(loaded):
                 scene = loaded[k]
             else:
                 sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
-                desc = translate(sub, replace(settings, spp=spp_of[k]), memo)
-                resample = desc["sensor"].get("__resample__")
-                scene = load(desc, mi)
+                sub_settings = replace(settings, spp=spp_of[k])
+                if whitted:
+                    scene = whitted_integrator.Geometry(booga_scene(sub, sub_settings), mi)
+                else:
+                    desc = translate(sub, sub_settings, memo)
+                    resample = desc["sensor"].get("__resample__")
+                    scene = load(desc, mi)
                 if settings.time_limit is not None:
                     loaded.append(scene)
             seed = settings.seed + passes * samples + k
-            colour.add(mi.render(scene, seed=seed, spp=spp_of[k]), spp_of[k])
-            if settings.denoise:
+            if whitted:
+                colour.add(whitted_integrator.render(scene, seed, spp_of[k]), spp_of[k])
+            else:
+                colour.add(mi.render(scene, seed=seed, spp=spp_of[k]), spp_of[k])
+            if denoise:
                 samples_aux = aux_spp(spp_of[k])
                 aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed, spp=samples_aux), samples_aux)
             del scene  # one loaded scene at a time unless the passes reuse them
@@ -119,7 +137,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     if resample is not None:
         image = resample_rows(image, resample[1])
     layers: dict[str, np.ndarray] = {}
-    if settings.denoise:
+    if denoise:
         # Denoised before the background is composited: the flat background stays exact (the
         # network would otherwise tint it by a few thousandths) and nothing of it bleeds into
         # the objects; uncovered pixels are black with zero albedo and normal, consistently.
@@ -129,7 +147,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
         albedo, normal = aux_layers(aovs)
         layers = {"raw": image, "albedo": albedo, "normal": normal}
         image = denoise_frame(denoiser or _default_denoiser(settings.denoise_quality), image, albedo, normal)
-    composite_background(image, posed.camera.background)
+    composite_background(image, background_radiance(posed, settings))
     return RenderedFrame(image, layers, passes * sum(spp_of), passes)
 
 
@@ -177,12 +195,17 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, path
                             lambda t: pose(scene, t, compat=settings.compat, cache=cache), memo=memo)
     installed = versions()
     metadata: dict[str, Any] = {
-        "frame": float(frame), "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,
+        "frame": float(frame), "integrator": settings.integrator, "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,
         "seed": seed, "variant": variant, "max_depth": settings.max_depth, "motion_blur": motion_blur,
-        "spp_taken": rendered.spp, "passes": rendered.passes, "denoised": settings.denoise,
+        "spp_taken": rendered.spp, "passes": rendered.passes, "denoised": settings.denoise and settings.integrator != "whitted",
         "time_limit": settings.time_limit or 0.0,
+        # How the frame is meant to be seen (renderfarm.io.tonemap.VIEWS): the movie and stills
+        # show it so unless told otherwise.
+        "view": settings.view,
         "render_anim_version": installed["render-anim"], "mitsuba_version": installed["mitsuba"],
-        "drjit_version": installed["drjit"], "background": " ".join(f"{c:.9g}" for c in posed.camera.background),
+        "drjit_version": installed["drjit"],
+        # The background as composited (the path tracer's is decoded): what re-denoising composites.
+        "background": " ".join(f"{c:.9g}" for c in background_radiance(posed, settings)),
     }
     if settings.denoise:
         metadata["pyoidn_version"] = installed["pyoidn"]

@@ -23,6 +23,9 @@ from renderfarm.io.atomic import atomic_path
 from renderfarm.versions import versions
 
 VARIANTS = ("auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
+# The integrators a frame renders with: Mitsuba's path tracer, or the original raytracer's shading
+# (renderfarm.frame.whitted, which needs a JIT variant: llvm or cuda).
+INTEGRATORS = ("path", "whitted")
 MIN_LLVM = 17
 _SYSTEM_GLOBS = ("/usr/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
                  "/usr/lib/wsl/lib/libLLVM*.so*", "/usr/lib64/libLLVM*.so*")

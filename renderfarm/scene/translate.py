@@ -9,7 +9,8 @@ build the geometry ourselves (mitsuba-notes 2c, 2d): one merged mesh per materia
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -40,9 +41,18 @@ class RenderSettings:
     denoise: bool = False  # Open Image Denoise with albedo and normal AOVs (renderfarm.frame.denoise)
     denoise_quality: str = "high"  # OIDN's "high", "balanced" or "fast" model
     time_limit: float | None = None  # seconds per frame: render passes of `spp` until it is spent
+    # "path" (Mitsuba's path tracer, physically based) or "whitted" (the original raytracer's
+    # shading, renderfarm.frame.whitted); --compat booga implies "whitted" unless told otherwise.
+    integrator: str = "path"
+    # How the frames are meant to be seen (renderfarm.io.tonemap.VIEWS), recorded in each EXR's
+    # header for the movie and stills; not in fingerprint(): it changes no pixel.
+    view: str = "srgb"
 
     def fingerprint(self) -> dict[str, Any]:
-        return {"spp": self.spp, "max_depth": self.max_depth, "resolution": self.resolution, "seed": self.seed,
+        # The integrator only when it is not the path tracer: folders rendered before it existed
+        # stay current.
+        extra = {} if self.integrator == "path" else {"integrator": self.integrator}
+        return {**extra, "spp": self.spp, "max_depth": self.max_depth, "resolution": self.resolution, "seed": self.seed,
                 "quality": self.quality, "compat": self.compat, "python_plugins": self.python_plugins,
                 "resolution_scale": self.resolution_scale, "denoise": self.denoise,
                 "denoise_quality": self.denoise_quality if self.denoise else None, "time_limit": self.time_limit}
@@ -249,12 +259,18 @@ def _merged(group_key: Any, meshes: list, memo: TranslationMemo | None) -> tuple
     return memo.get(key, build)
 
 
+# What a material group's meshes become in translate(stand_ins=True).
+_STAND_IN = MeshData(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), np.array([[0, 1, 2]]))
+
 NO_CAMERA = "the scene has no camera that is on (the original: 'camera declaration missing')"
 
 
-def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None = None) -> dict[str, Any]:
+def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None = None, *,
+              stand_ins: bool = False) -> dict[str, Any]:
     """The scene description for one posed frame (see the module docstring). With a `memo`
-    kept across the frames of one scene, unchanged material groups are not merged again."""
+    kept across the frames of one scene, unchanged material groups are not merged again. With
+    `stand_ins` every material group's meshes are one stand-in triangle (nothing is tessellated):
+    the same shapes, BSDFs, emitters and lights for a load check at a fraction of the cost."""
     if posed.camera is None:
         raise RenderError(NO_CAMERA)
     width, height = resolution_of(posed, settings)
@@ -265,11 +281,11 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
         "integrator": {"type": "path", "max_depth": settings.max_depth},
         "sensor": _sensor(posed.camera, width, height, settings),
     }
-    if memo is None:
-        desc.update(_scenery(posed, settings, None))
+    if memo is None or stand_ins:
+        desc.update(_scenery(posed, settings, None, stand_ins))
         return desc
     key = (posed.item_worlds.tobytes(), repr(_lights_and_background(posed)), settings.quality,
-           settings.python_plugins)
+           settings.python_plugins, settings.integrator)
     scenery = memo.same_scenery(posed, key)
     if scenery is None:
         memo.advance()
@@ -286,14 +302,42 @@ def _lights_and_background(posed: PosedScene) -> tuple:
                                                   for lt in posed.lights))
 
 
-def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None) -> dict[str, Any]:
+def srgb_colours(settings: RenderSettings) -> bool:
+    """Whether the scene's colours are read as sRGB-encoded values and decoded to linear ones: the
+    path tracer's treatment (README "Colours in the path tracer"). The original wrote its linear
+    colours straight into 8-bit files, so the author picked them as display values; the movie
+    encodes the linear render with the sRGB curve, which gives those values back."""
+    return settings.integrator == "path"
+
+
+def scene_colour(color: Any, settings: RenderSettings) -> list[float]:
+    """A BSDL colour (light, background) as the renderer's linear value (see srgb_colours)."""
+    return [float(c) for c in (materials.srgb_to_linear(np.asarray(color, dtype=float))
+                               if srgb_colours(settings) else color)]
+
+
+def background_radiance(posed: PosedScene, settings: RenderSettings) -> list[float]:
+    """What camera rays that miss show (composited over the film's alpha, and the colour of
+    untextured objects): the camera background as a linear value."""
+    return scene_colour(posed.camera.background, settings)
+
+
+def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo | None,
+             stand_ins: bool = False) -> dict[str, Any]:
     """The frame's shapes (merged meshes, ellipsoid sets) with their BSDFs, and its lights."""
     desc: dict[str, Any] = {}
-    ambient = [(light.luminance, light.color) for light in posed.lights if light.type == "ambient"]
+    srgb = srgb_colours(settings)
+    # Light colours are decoded, luminances are not: they scale linear light (measured: decoding the
+    # product luminance * colour instead moves the sRGB display further from the original's
+    # pictures, README "Colours in the path tracer").
+    ambient = [(light.luminance, scene_colour(light.color, settings)) for light in posed.lights
+               if light.type == "ambient"]
     # BOOGA's ambient term Ka*A is per material (unlit, unoccluded): the materials turn it into
     # emission given A; without ambient lights all ambient colours count zero, as in the original.
     ambient_rgb = materials.ambient_radiance(ambient) if ambient else None
-    background = posed.camera.background
+    background = background_radiance(posed, settings)
+    sources: dict[str, str] = {}  # shape key -> where its material comes from, for load errors
+    eye = posed.camera.eye
     groups: dict[Any, dict[str, Any]] = {}
     keys: dict[Any, Any] = {}
     units: dict[tuple, Any] = {}
@@ -310,9 +354,12 @@ def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo 
                 keys[cache_key] = key
         group = groups.get(key)
         if group is None:
-            group = groups[key] = {"material": pm, "meshes": [], "spheres": []}
-        if isinstance(shape.node, n.Sphere):
+            group = groups[key] = {"material": pm, "meshes": [], "spheres": [], "source": _source(shape)}
+        if isinstance(shape.node, n.Sphere) and not _far_sphere(shape, eye):
             group["spheres"].append((shape.node.center, shape.node.radius, shape.to_world))
+            continue
+        if stand_ins:
+            group["meshes"].append(None)  # counted, not tessellated
             continue
         mesh, local = _canonical(shape.node, settings.quality, units)
         if mesh is not None:
@@ -320,13 +367,17 @@ def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo 
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for gi, (group_key, group) in enumerate(groups.items()):
         bsdf, emitter = materials.split_emitter(materials.bsdf_for(group["material"], background, ambient_rgb,
-                                                                         python_plugins=settings.python_plugins))
+                                                                   python_plugins=settings.python_plugins, srgb=srgb))
         extra = {"emitter": emitter} if emitter else {}
         if group["meshes"]:
-            mesh, mesh_lo, mesh_hi = _merged(group_key, group["meshes"], memo)
-            lo, hi = np.minimum(lo, mesh_lo), np.maximum(hi, mesh_hi)
+            if stand_ins:
+                mesh = _STAND_IN
+            else:
+                mesh, mesh_lo, mesh_hi = _merged(group_key, group["meshes"], memo)
+                lo, hi = np.minimum(lo, mesh_lo), np.maximum(hi, mesh_hi)
             desc[f"mesh_{gi}"] = {"type": "render_anim_mesh", "positions": mesh.positions, "faces": mesh.faces,
                                   "normals": mesh.normals, "bsdf": bsdf, **extra}
+            sources[f"mesh_{gi}"] = group["source"]
         if group["spheres"]:
             args = (np.array([s[0] for s in group["spheres"]], dtype=float),
                     np.array([s[1] for s in group["spheres"]], dtype=float), np.array([s[2] for s in group["spheres"]]))
@@ -346,18 +397,48 @@ def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo 
                     desc[f"spheres_{gi}_{part}"] = {"type": "ellipsoids", "extent": 1.0, "centers": centers[sl],
                                                     "scales": scales[sl], "quaternions": quats[sl], "bsdf": bsdf,
                                                     **extra}
+                    sources[f"spheres_{gi}_{part}"] = group["source"]
     bounds = (lo, hi) if np.all(np.isfinite(lo)) else None
     for i, light in enumerate(posed.lights):
         if light.type == "point":
             desc[f"light_{i}"] = {"type": "point", "position": light.position.tolist(),
                                   "intensity": {"type": "rgb", "value": point_light_intensity(
-                                      light.luminance, light.color, light.position, bounds)}}
+                                      light.luminance, scene_colour(light.color, settings), light.position, bounds)}}
+    desc[SOURCES_KEY] = sources
     return desc
 
 
-def fallback_warnings(posed: PosedScene) -> list[str]:
+# Mitsuba's `ellipsoids` solve their quadratic in float32 and lose a small sphere seen from afar
+# (measured, llvm: radius 0.05 at distance 5 comes out 60 % too large or is missed, radius 0.2 at
+# 50 the same, radius 1 at 50 is right to 2e-4): spheres farther from the eye than this many of
+# their radii are tessellated instead.
+FAR_SPHERE_RATIO = 20.0
+
+
+def _far_sphere(shape: Any, eye: np.ndarray) -> bool:  # a PosedShape of a sphere
+    world = shape.to_world
+    smallest = shape.node.radius * float(np.linalg.norm(world[:3, :3], axis=0).min())
+    centre = world[:3, :3] @ np.asarray(shape.node.center, dtype=float) + world[:3, 3]
+    return smallest <= 0 or float(np.linalg.norm(centre - eye)) > FAR_SPHERE_RATIO * smallest
+
+
+SOURCES_KEY = "__sources__"  # in a description: shape key -> "file:line:column: material" (not loaded)
+
+
+def _source(shape: Any) -> str:  # a PosedShape
+    """Where a shape's material comes from, as a user finds it: the deciding texture's location,
+    or the shape's own for an untextured one."""
+    pm = shape.material
+    if pm is not None and pm.materials:
+        m = pm.materials[-1]
+        return f"{m.loc}: {m.keyword}"
+    return f"{shape.node.loc}: {shape.node.keyword} without a texture"
+
+
+def fallback_warnings(posed: PosedScene, integrator: str = "path") -> list[str]:
     """What the materials of a posed frame render only approximately (shader programs, missing
-    images), each reason once: said once per run by the CLI, not per frame."""
+    images; for the path tracer also reflectances clamped to [0, 1], one per material), each
+    reason once: said once per run by the CLI, not per frame."""
     reasons: dict[str, None] = {}
     seen: set[tuple[int, ...]] = set()
     for shape in posed.shapes:
@@ -368,6 +449,8 @@ def fallback_warnings(posed: PosedScene) -> list[str]:
         reason = materials.fallback_reason(pm)
         if reason:
             reasons[reason] = None
+        if integrator == "path":
+            reasons.update(dict.fromkeys(materials.range_warnings(pm)))
     return list(reasons)
 
 
@@ -394,7 +477,8 @@ def _position_dependent(items: tuple) -> bool:
 
 
 def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module in, a mitsuba Scene out
-    """Build the Mitsuba scene of a description (the variant is already set)."""
+    """Build the Mitsuba scene of a description (the variant is already set). A description that
+    Mitsuba refuses raises a RenderError that names the shape's material (file:line)."""
     materials.register_plugins()
     d: dict[str, Any] = {}
     for key, value in desc.items():
@@ -403,15 +487,73 @@ def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module
         if isinstance(value, dict) and "__resample__" in value:
             value = {k: v for k, v in value.items() if k != "__resample__"}
         if isinstance(value, dict) and value.get("type") == "render_anim_mesh":
-            d[key] = _mesh(mi, key, value)
+            parts = {part: _load_part(mi, value[part], desc, f"{key}.{part}") for part in ("bsdf", "emitter")
+                     if part in value}
+            d[key] = _mesh(mi, key, {**value, **parts})
         elif isinstance(value, dict) and value.get("type") == "ellipsoids":
             v = dict(value)
             for k in ("centers", "scales", "quaternions"):
                 v[k] = mi.TensorXf(np.ascontiguousarray(v[k], dtype=np.float32))
+            if "emitter" in v:
+                # An emitter belongs to one shape, but Mitsuba's parser merges equal declarations of
+                # Python plugins (it files them under no type, so the exception for emitters misses
+                # them): the parts of a split group, or two groups of one unlit colour, would share
+                # one `boogaunlit` ("An endpoint can be only be attached to a single shape").
+                v["emitter"] = _load_part(mi, v["emitter"], desc, f"{key}.emitter")
             d[key] = v
         else:
             d[key] = _to_mitsuba_values(mi, value)
-    return mi.load_dict(d)
+    try:
+        scene = mi.load_dict(d)
+    except RuntimeError as err:  # what Mitsuba's parser and the plugins' constructors raise
+        raise RenderError(_load_error(err, desc)) from None
+    materials.bind_scene(scene)
+    return scene
+
+
+def check_frame(posed: PosedScene, settings: RenderSettings, mi) -> None:  # noqa: ANN001 - the mitsuba module
+    """Translate and load `posed` as a worker does, at 2x2 pixels and 1 sample, with stand-in
+    meshes (nothing is tessellated or rendered): every shape's BSDF and emitter, every plugin's
+    constructor, the sensor and the lights are built as the workers build them. A frame that cannot be loaded
+    raises a RenderError naming the material's file and line where it can, so that a scene that
+    would fail every frame in the workers fails once, before they start."""
+    if posed.camera is None:
+        raise RenderError(NO_CAMERA)
+    tiny = replace(settings, resolution=(2, 2), spp=1, time_limit=None)
+    try:
+        scene = load(translate(posed, tiny, stand_ins=True), mi)
+    except RenderError as err:
+        raise RenderError(f"frame {posed.frame:g} cannot be path-traced: {err}") from None
+    except Exception as err:  # noqa: BLE001 - a fault of the translation itself: said, not a traceback
+        raise RenderError(f"frame {posed.frame:g} cannot be path-traced: {type(err).__name__}: {err}") from None
+    del scene
+    materials.release_unused_scenes()  # a scene with whitted mirrors binds itself (materials.bind_scene)
+
+
+# Mitsuba's parser error: '[parser.cpp:N] At dictionary node "spheres_0_0.bsdf": failed to
+# instantiate bsdf plugin of type "diffuse": <what the plugin said>'.
+_NODE_ERROR = re.compile(r'At dictionary node "(?P<node>[^"]+)": failed to instantiate (?P<what>.*?plugin of type "[^"]*"): ')
+
+
+def _load_error(err: Exception, desc: dict[str, Any], node: str | None = None) -> str:
+    """A load error as the user reads it: which material (file:line) and what Mitsuba said, without
+    the Python traceback it embeds for an error raised inside a Python plugin. `node`: the part of
+    the description that was loaded on its own ("mesh_3.bsdf", "spheres_1_0.emitter"), whose
+    error names only its own root."""
+    text = str(err)
+    matches = list(_NODE_ERROR.finditer(text))
+    found = matches[-1] if matches else None  # the innermost node comes last
+    cause = text[found.end():] if found else text
+    if "Traceback (most recent call last)" in cause:
+        lines = [line for line in cause.splitlines() if line.strip()]
+        cause = re.sub(r"^\w+(Error|Exception): ", "", lines[-1].strip())
+    cause = re.sub(r"^\[[\w.:]+\] ", "", cause.strip())  # the C++ source tag: "[SRGBReflectanceSpectrum] ..."
+    if found is None:
+        return f"{type(err).__name__}: {cause}"
+    node = found["node"] if node is None else node
+    source = desc.get(SOURCES_KEY, {}).get(node.split(".")[0])
+    refused = f"Mitsuba refuses its {found['what']} ({node})"
+    return f"{source}: {refused}: {cause}" if source else f"{refused}: {cause}"
 
 
 def _to_mitsuba_values(mi, value: Any) -> Any:  # noqa: ANN001
@@ -423,12 +565,23 @@ def _to_mitsuba_values(mi, value: Any) -> Any:  # noqa: ANN001
     return value
 
 
+def _load_part(mi, part: dict[str, Any], desc: dict[str, Any], node: str):  # noqa: ANN001, ANN202
+    """A part of the description loaded on its own (a mesh's BSDF, one shape's emitter); `node`
+    names it in the error, which Mitsuba's own text cannot (it names the part's root only)."""
+    try:
+        return mi.load_dict(_to_mitsuba_values(mi, part))
+    except RuntimeError as err:
+        raise RenderError(_load_error(err, desc, node)) from None
+
+
 def _mesh(mi, name: str, spec: dict[str, Any]):  # noqa: ANN001, ANN202
+    """A mitsuba Mesh of a description's mesh; its "bsdf" and "emitter" are dicts or loaded objects."""
     positions, faces, normals = spec["positions"], spec["faces"], spec["normals"]
     props = mi.Properties()
-    props["bsdf"] = mi.load_dict(_to_mitsuba_values(mi, spec["bsdf"]))
-    if "emitter" in spec:
-        props["emitter"] = mi.load_dict(_to_mitsuba_values(mi, spec["emitter"]))
+    for part in ("bsdf", "emitter"):
+        if part in spec:
+            value = spec[part]
+            props[part] = mi.load_dict(_to_mitsuba_values(mi, value)) if isinstance(value, dict) else value
     mesh = mi.Mesh(name, vertex_count=len(positions), face_count=len(faces), props=props,
                    has_vertex_normals=normals is not None, has_vertex_texcoords=False)
     params = mi.traverse(mesh)

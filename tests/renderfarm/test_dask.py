@@ -124,6 +124,18 @@ def test_scheduler_render_matches_a_local_render(tmp_path: Path, cluster: dict) 
     assert r.returncode == 0 and "0 rendered, 4 skipped" in r.stdout + r.stderr
 
 
+def test_the_whitted_integrator_renders_on_dask_as_it_does_locally(tmp_path: Path, cluster: dict) -> None:
+    scene = write_scene(tmp_path)
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    args = ("--frames", "0:2", "--spp", "4", "--integrator", "whitted", "--no-movie")
+    r = cli(str(scene), *args, "--workers", "1", "--out", str(local))
+    assert r.returncode == 0, r.stderr
+    r = cli(str(scene), *args, "--scheduler", cluster["address"], "--out", str(remote))
+    assert r.returncode == 0, r.stderr
+    _same_pixels(local, remote, [0.0, 1.0])
+    assert read_exr(remote / frame_filename(1.0))[1]["integrator"] == "whitted"
+
+
 def test_a_killed_dask_worker_costs_nothing(tmp_path: Path, cluster: dict) -> None:
     scene = write_scene(tmp_path)
     out = tmp_path / "out"

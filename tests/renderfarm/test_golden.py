@@ -134,12 +134,14 @@ def test_colour_change_fails(mi, tmp_path: Path) -> None:
 
 
 def test_pixel_layer_alone_sees_a_colour_change(mi, tmp_path: Path) -> None:
-    """The ground's blue 0.2 -> 0.23 (15 %): the pixel layer fails on its own (the seat box is too
-    small at 64x64 for a colour change there to exceed `failpercent`: layer 1 is what catches it)."""
+    """The ground's green 0.5 -> 0.575 (15 %): the pixel layer fails on its own (the seat box is too
+    small at 64x64 for a colour change there to exceed `failpercent`: layer 1 is what catches it).
+    The path tracer decodes colours as sRGB values: a channel as dark as the blue 0.2 changes by
+    less than the absolute tolerance in linear light, so the change is in the bright channel."""
     if _golden_variant("swing") != _variant():
         pytest.skip("pixel golden made with another variant")
     changed = _modified_swing(tmp_path, "define green   matte { diffuse [.2,.5,.2]; }",
-                              "define green   matte { diffuse [.2,.5,.23]; }")
+                              "define green   matte { diffuse [.2,.575,.2]; }")
     result = run_check(changed, GOLDEN / "swing", mi=mi)
     assert result.status == "fail"
     for fc in result.frames:

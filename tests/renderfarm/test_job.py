@@ -32,7 +32,9 @@ def test_a_folder_rendered_before_the_restructuring_is_still_current(tmp_path: P
     `render-anim scenes/swing.bsdl3 --frames 0,1.5,7.25 --resolution 16x16 --spp 1 --no-denoise
     --no-movie --variant scalar_rgb [--compat booga]`; its manifest's fingerprints must still
     match, so that a re-run renders nothing. The versions are those it was rendered with (a
-    Mitsuba upgrade rightly makes frames stale) and the scene path is this checkout's."""
+    Mitsuba upgrade rightly makes frames stale) and the scene path is this checkout's. `--compat
+    booga` now also means the whitted integrator; that folder's command is `--compat booga
+    --integrator path` today."""
     out = tmp_path / "swing"
     shutil.copytree(BEFORE / f"swing-{mode}", out)
     manifest = json.loads((out / "manifest.json").read_text())
@@ -42,7 +44,7 @@ def test_a_folder_rendered_before_the_restructuring_is_still_current(tmp_path: P
     monkeypatch.setattr("renderfarm.versions.versions", lambda: dict(recorded))
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.exr")}
     args = [str(SWING), "--frames", "0,1.5,7.25", "--resolution", "16x16", "--spp", "1", "--no-denoise",
-            "--no-movie", "--variant", "scalar_rgb", "--out", str(out)] + (["--compat", "booga"] if mode == "booga" else [])
+            "--no-movie", "--variant", "scalar_rgb", "--out", str(out)] + (["--compat", "booga", "--integrator", "path"] if mode == "booga" else [])
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
     assert "0 rendered, 3 skipped (current), 0 failed" in result.output

@@ -15,6 +15,7 @@ import pytest
 from bsdl.errors import BSDLError
 from bsdl.parser import parse
 from bsdl.pose import pose
+from materials import srgb_to_linear
 from renderfarm.farm.frames import frame_filename
 from renderfarm.frame.render import frame_seed, render_frame
 from renderfarm.io.exr import read_exr
@@ -187,7 +188,7 @@ def test_background_is_composited_and_alpha_kept(mi, tmp_path: Path) -> None:
         "{background}", "background [.25, .5, .75];"), spp=4)
     corner = image[0, 0]
     assert corner[3] == 0.0
-    assert np.allclose(corner[:3], [0.25, 0.5, 0.75])
+    assert np.allclose(corner[:3], srgb_to_linear([0.25, 0.5, 0.75]))  # the path tracer decodes colours
 
 
 def test_rerender_gives_identical_pixels(mi, tmp_path: Path) -> None:
