@@ -113,7 +113,11 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                 sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
                 sub_settings = replace(settings, spp=spp_of[k])
                 if whitted:
-                    scene = whitted_integrator.Geometry(booga_scene(sub, sub_settings), mi)
+                    if memo is None:
+                        scene = whitted_integrator.Geometry(booga_scene(sub, sub_settings), mi)
+                    else:
+                        geometry = memo.integrator_state.setdefault("whitted", whitted_integrator.GeometryMemo())
+                        scene = geometry.geometry(sub, sub_settings, mi)
                 else:
                     desc = translate(sub, sub_settings, memo)
                     resample = desc["sensor"].get("__resample__")

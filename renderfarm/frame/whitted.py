@@ -12,7 +12,8 @@ part dimmed ((1 - kt)(1 - kr) applies to rays that hit, §7.4).
 
 Geometry and hit points are float64 (BOOGA's doubles), colours float32 like its Color class, in
 BOOGA's order of operations; every step is a gather or a scatter to distinct places and a pixel's
-samples are summed in numpy in their order, so a frame is bit-identical whenever it is rendered. Per-frame values (camera, lights) enter as opaque arrays, so a worker compiles
+samples are summed block by block in their order, so a frame is bit-identical whenever it is
+rendered. Per-frame values (camera, lights) enter as opaque arrays, so a worker compiles
 each kernel once and reuses it for every frame of a scene.
 
 What a per-hit program (a shader) needs is here: `Hits` (position, normal, incidence), `light`
@@ -22,7 +23,8 @@ any batch of rays, recursing with BOOGA's depth limit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -70,6 +72,10 @@ class Geometry:
         self.mesh_faces = m.UInt(mesh.faces.ravel() if mesh is not None else np.zeros(3, np.uint32))
         self.mesh_positions = m.Float(mesh.positions.ravel() if mesh is not None else np.zeros(9, np.float32))
         self.mesh_normals = (m.Float(mesh.normals.ravel()) if mesh is not None and mesh.normals is not None else None)
+        # Which primitive and texture kinds the frame has: code for the others is left out of its
+        # kernels (a frame has the kernels of its scene, so they are still compiled once).
+        self.prim_kinds = {int(k) for k in np.unique(scene.prim_kind)}
+        self.texture_kinds = {int(k) for k in np.unique(scene.textures["kind"])}
         self.prim_kind = m.UInt(scene.prim_kind if len(scene.prim_kind) else np.zeros(1, np.uint32))
         self.prim_texture = m.UInt(scene.prim_texture if len(scene.prim_texture) else np.zeros(1, np.uint32))
         self.prim_to_local = m.Float64(scene.prim_to_local.ravel() if len(scene.prim_kind) else np.zeros(12))
@@ -88,10 +94,20 @@ class Geometry:
         # A checker in world coordinates: BOOGA's hit points on its cell planes come out exact
         # there (no matrix to round through), as ours do after snapping.
         self.tex_untransformed = m.Bool(np.all(t["to_texture"] == np.eye(4)[:3], axis=(1, 2)))
-        lights = scene.lights
+        self._set_lights(scene.lights)
+
+    def with_view(self, camera: B.Camera, lights: B.Lights) -> Geometry:
+        """This geometry seen through another camera and lit by other lights (the Mitsuba scene
+        and the tables shared): a static scene's next frame."""
+        other = copy.copy(self)
+        other.scene = replace(self.scene, camera=camera, lights=lights)
+        other._set_lights(lights)
+        return other
+
+    def _set_lights(self, lights: B.Lights) -> None:
         # Opaque: a literal would be compiled into the kernels, and a moving light recompile them.
         self.lights = [(self._vec64(lights.positions[i]), self._vec32(lights.intensities[i]),
-                        dr.opaque(m.Float64, float(lights.radii[i])))
+                        self.dr.opaque(self.m.Float64, float(lights.radii[i])))
                        for i in range(len(lights.radii))]
         self.ambient = self._vec32(lights.ambient)
 
@@ -100,6 +116,34 @@ class Geometry:
 
     def _vec32(self, v: np.ndarray) -> Any:
         return self.m.Array3f(*(self.dr.opaque(self.m.Float, float(x)) for x in v))
+
+
+class GeometryMemo:
+    """The last frame's geometry, reused while only the camera and the lights change (a static
+    scene, or its frames between animations): the Mitsuba scene (its BVH: 0.55 s for the bike's
+    350,000 faces) and the tables are built once. Keyed exactly, like translate's scenery memo:
+    the same shape records (the same object), bit-identical matrices, light spheres and settings."""
+
+    def __init__(self) -> None:
+        self._records: tuple | None = None  # held, so that `is` cannot meet a reused id
+        self._items: list[int] = []
+        self._key: tuple | None = None
+        self._geometry: Geometry | None = None
+
+    def geometry(self, posed: Any, settings: Any, mi) -> Geometry:  # noqa: ANN001 - a PosedScene, RenderSettings
+        """The frame's Geometry, from the last one's where nothing but camera and lights changed."""
+        records = posed.shape_records
+        if self._records is not records:
+            # The items the geometry depends on: the shapes' and their textures' owners' (not the
+            # camera's or the lights', which may move without changing it).
+            self._items = sorted({r[2] for r in records} | {r[3][1] for r in records if r[3] is not None})
+        key = (posed.item_worlds[self._items].tobytes(), settings.quality, mi.variant(),
+               tuple((s.to_world.tobytes(), tuple(s.position), s.radius) for s in posed.light_spheres))
+        if self._geometry is not None and self._records is records and self._key == key:
+            return self._geometry.with_view(B.booga_camera(posed, settings), B.booga_lights(posed))
+        self._geometry = Geometry(B.booga_scene(posed, settings), mi)
+        self._records, self._key = records, key
+        return self._geometry
 
 
 @dataclass(slots=True)
@@ -264,50 +308,12 @@ class _Frame:
         return p, world
 
     def _local_normal(self, kind: Any, p: Any, vec: list, param: list) -> Any:
-        """§4.1's normal functions in the primitive's own coordinates (all computed, one chosen)."""
+        """§4.1's normal functions in the primitive's own coordinates: each kind the frame has
+        computed for every hit, the hit's own chosen (a kind the frame lacks costs nothing)."""
         dr, m = self.dr, self.m
-        # sphere
-        sphere = dr.normalize(p - vec[0])
-        # box: the strictly nearest of the six planes (first of equal ones), away from the other corner
-        a, b = vec[0], vec[1]
-        best, box = dr.abs(p.x - a.x), m.Array3f64(dr.sign(a.x - b.x), 0.0, 0.0)
-        for dist, n in ((dr.abs(p.x - b.x), m.Array3f64(dr.sign(b.x - a.x), 0.0, 0.0)),
-                        (dr.abs(p.y - a.y), m.Array3f64(0.0, dr.sign(a.y - b.y), 0.0)),
-                        (dr.abs(p.y - b.y), m.Array3f64(0.0, dr.sign(b.y - a.y), 0.0)),
-                        (dr.abs(p.z - a.z), m.Array3f64(0.0, 0.0, dr.sign(a.z - b.z))),
-                        (dr.abs(p.z - b.z), m.Array3f64(0.0, 0.0, dr.sign(b.z - a.z)))):
-            nearer = dist < best
-            best, box = dr.select(nearer, dist, best), dr.select(nearer, n, box)
-        # cylinder: caps within EPSILON of the ends (open ones too), else radial
-        axis = b - a
-        z = dr.dot(p - a, axis) / dr.dot(axis, axis)
-        cylinder = dr.normalize(dr.select(z >= 1.0 - EPSILON, axis, dr.select(z < EPSILON, -axis, (p - a) - z * axis)))
-        # cone (vec[0] apex, vec[1] unit axis to the large end, H, R, d)
-        apex, u, height, radius, small = vec[0], vec[1], param[6], param[7], param[8]
-        q = p - apex
-        along = dr.dot(q, u)
-        zc = along / height
-        rho = q - along * u
-        rho2 = dr.squared_norm(rho)
-        side = (zc / radius) * (rho / radius) - (rho2 / (radius * radius)) / height * u
-        cone = dr.normalize(dr.select((zc > 1.0 - EPSILON) | (rho2 == 0.0), u, dr.select(zc < small + EPSILON, -u, side)))
-        # torus (vec[0] centre, vec[1] unit axis, swept radius)
-        qt = p - vec[0]
-        radial = qt - dr.dot(qt, vec[1]) * vec[1]
-        rl = dr.norm(radial)
-        torus = dr.normalize(dr.select(rl > 0.0, qt - param[6] * radial / rl, qt))
-        # smooth triangle: clamped barycentric blend of the vertex normals, not renormalised
-        v0, v1, v2, n0, n1, n2 = vec
-        ng = dr.cross(v1 - v0, v2 - v0)
-        area = dr.squared_norm(ng)
-        b0 = dr.clip(dr.dot(dr.cross(v1 - p, v2 - p), ng) / area, 0.0, 1.0)
-        b1 = dr.clip(dr.dot(dr.cross(v2 - p, v0 - p), ng) / area, 0.0, 1.0)
-        b2 = dr.clip(1.0 - b0 - b1, 0.0, 1.0)
-        smooth = b0 * n0 + b1 * n1 + b2 * n2
         out = vec[0]  # PLANE: the unit normal
-        for k, value in ((B.SPHERE, sphere), (B.BOX, box), (B.CYLINDER, cylinder), (B.CONE, cone),
-                         (B.TORUS, torus), (B.SMOOTH_TRIANGLE, smooth)):
-            out = dr.select(kind == k, value, out)
+        for k in sorted(self.geo.prim_kinds & _NORMALS.keys()):
+            out = dr.select(kind == k, _NORMALS[k](dr, m, p, vec, param), out)
         return out
 
     # ------------------------------------------------------------------ textures (§5, §7)
@@ -321,6 +327,8 @@ class _Frame:
         on_plane = dr.full(m.Bool, False, dr.width(node))  # per hit: on a checker's cell plane
         steps: list = []
         for _ in range(MAX_CHECKER_NESTING):
+            if B.CHECKER not in geo.texture_kinds:
+                return hit, node, steps, on_plane
             kind = dr.gather(m.UInt, geo.tex_kind, node)
             checker = kind == B.CHECKER
             if not dr.any(checker):
@@ -402,16 +410,20 @@ class _Frame:
         view = dr.normalize(e - p)
         diffuse, shadowed = m.Array3f(0.0), m.Array3f(0.0)
         specular, shadowed_specular = m.Array3f(0.0), m.Array3f(0.0)
+        kinds = geo.texture_kinds
         for position, intensity, radius in geo.lights:
             lit, cos, to_light = self.light(p, nrm, position)
             diffuse += dr.select(lit, intensity * cos, 0.0)
-            visible = lit & self.visible(p, position, radius, lit & (whitted | mapper))
-            shadowed += dr.select(visible, intensity * cos, 0.0)
-            mirror = 2.0 * m.Float64(cos) * nrm - to_light
-            base = dr.abs(dr.dot(mirror, view))
-            lobe = intensity * m.Float(dr.select(specpow == 0.0, 1.0, dr.power(base, specpow)))
-            specular += dr.select(lit, lobe, 0.0)
-            shadowed_specular += dr.select(visible, lobe, 0.0)
+            if kinds & {B.WHITTED, B.MAPPER}:  # the textures that cast shadow rays (§6.3)
+                visible = lit & self.visible(p, position, radius, lit & (whitted | mapper))
+                shadowed += dr.select(visible, intensity * cos, 0.0)
+            if kinds & {B.PHONG, B.MAPPER}:  # the textures with a highlight
+                mirror = 2.0 * m.Float64(cos) * nrm - to_light
+                base = dr.abs(dr.dot(mirror, view))
+                lobe = intensity * m.Float(dr.select(specpow == 0.0, 1.0, dr.power(base, specpow)))
+                specular += dr.select(lit, lobe, 0.0)
+                if B.MAPPER in kinds:
+                    shadowed_specular += dr.select(visible, lobe, 0.0)
         ambient = ka * geo.ambient
         if dr.width(incoming) > 1:
             incoming = _take(dr, incoming, rec_hit)
@@ -428,7 +440,7 @@ class _Frame:
         colour = dr.select(kind == B.MATTE, ambient + kd * diffuse, colour)
         colour = dr.select(kind == B.PHONG, ambient + kd * diffuse + ks * specular, colour)
         colour = dr.select(whitted, mixed + kd * shadowed * f, colour)
-        if dr.any(mapper):
+        if B.MAPPER in kinds and dr.any(mapper):
             colour = dr.select(mapper, self.mapped(node, p, nrm, d, ambient, shadowed, shadowed_specular, kr, depth,
                                                    mapper), colour)
         return self.blend(colour, steps)
@@ -531,7 +543,7 @@ class _Frame:
         dr, m = self.dr, self.m
         count = dr.width(whitted)
         none = (dr.full(m.Bool, False, count), dr.zeros(m.Array3f, count))
-        if depth > MAX_SPAWN_DEPTH or not dr.any(whitted):
+        if depth > MAX_SPAWN_DEPTH or B.WHITTED not in self.geo.texture_kinds or not dr.any(whitted):
             return none, none
         c = -dr.dot(d, nrm)
         facing = dr.select(c < 0.0, -nrm, nrm)
@@ -571,6 +583,68 @@ class Hits:
     e: Any
     d: Any
     weight: Any
+
+
+def _sphere_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001 - drjit, its namespace
+    return dr.normalize(p - vec[0])
+
+
+def _box_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001
+    """The strictly nearest of the six planes (the first of equal ones), away from the other corner."""
+    a, b = vec[0], vec[1]
+    best, box = dr.abs(p.x - a.x), m.Array3f64(dr.sign(a.x - b.x), 0.0, 0.0)
+    for dist, n in ((dr.abs(p.x - b.x), m.Array3f64(dr.sign(b.x - a.x), 0.0, 0.0)),
+                    (dr.abs(p.y - a.y), m.Array3f64(0.0, dr.sign(a.y - b.y), 0.0)),
+                    (dr.abs(p.y - b.y), m.Array3f64(0.0, dr.sign(b.y - a.y), 0.0)),
+                    (dr.abs(p.z - a.z), m.Array3f64(0.0, 0.0, dr.sign(a.z - b.z))),
+                    (dr.abs(p.z - b.z), m.Array3f64(0.0, 0.0, dr.sign(b.z - a.z)))):
+        nearer = dist < best
+        best, box = dr.select(nearer, dist, best), dr.select(nearer, n, box)
+    return box
+
+
+def _cylinder_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001
+    """The caps' normals within EPSILON of the ends (open cylinders too), else radial."""
+    a, b = vec[0], vec[1]
+    axis = b - a
+    z = dr.dot(p - a, axis) / dr.dot(axis, axis)
+    return dr.normalize(dr.select(z >= 1.0 - EPSILON, axis, dr.select(z < EPSILON, -axis, (p - a) - z * axis)))
+
+
+def _cone_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001
+    """(x z, y z, -(x^2 + y^2)) in the canonical cone (vec[0] apex, vec[1] unit axis to the large
+    end, H, R, small-end fraction d), mapped back; the caps' normals near the ends and on the axis."""
+    apex, u, height, radius, small = vec[0], vec[1], param[6], param[7], param[8]
+    q = p - apex
+    along = dr.dot(q, u)
+    zc = along / height
+    rho = q - along * u
+    rho2 = dr.squared_norm(rho)
+    side = (zc / radius) * (rho / radius) - (rho2 / (radius * radius)) / height * u
+    return dr.normalize(dr.select((zc > 1.0 - EPSILON) | (rho2 == 0.0), u, dr.select(zc < small + EPSILON, -u, side)))
+
+
+def _torus_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001
+    """Away from the tube's centre circle (vec[0] centre, vec[1] unit axis, swept radius)."""
+    qt = p - vec[0]
+    radial = qt - dr.dot(qt, vec[1]) * vec[1]
+    rl = dr.norm(radial)
+    return dr.normalize(dr.select(rl > 0.0, qt - param[6] * radial / rl, qt))
+
+
+def _smooth_triangle_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001
+    """The clamped barycentric blend of the vertex normals, not renormalised."""
+    v0, v1, v2, n0, n1, n2 = vec
+    ng = dr.cross(v1 - v0, v2 - v0)
+    area = dr.squared_norm(ng)
+    b0 = dr.clip(dr.dot(dr.cross(v1 - p, v2 - p), ng) / area, 0.0, 1.0)
+    b1 = dr.clip(dr.dot(dr.cross(v2 - p, v0 - p), ng) / area, 0.0, 1.0)
+    b2 = dr.clip(1.0 - b0 - b1, 0.0, 1.0)
+    return b0 * n0 + b1 * n1 + b2 * n2
+
+
+_NORMALS = {B.SPHERE: _sphere_normal, B.BOX: _box_normal, B.CYLINDER: _cylinder_normal, B.CONE: _cone_normal,
+            B.TORUS: _torus_normal, B.SMOOTH_TRIANGLE: _smooth_triangle_normal}
 
 
 def camera_rays(geo: Geometry, seed: int, spp: int) -> Rays:
@@ -617,21 +691,21 @@ def cell_border_mask(geo: Geometry) -> np.ndarray:
 
 
 def _render(geo: Geometry, seed: int, spp: int) -> tuple[np.ndarray, np.ndarray]:
-    """The image of `render` and, per camera ray, whether it lies on a checker's cell plane. The
-    samples of a pixel are consecutive rays, summed in numpy in their order (deterministic)."""
+    """The image of `render` and, per camera ray, whether it lies on a checker's cell plane."""
     cam = geo.scene.camera
     frame = _Frame(geo)
     rays = camera_rays(geo, seed, spp)
     hit, colour = frame.trace(rays, 1, geo._vec32(np.asarray(cam.background, dtype=np.float32)))
+    dr, m = geo.dr, geo.m
     size = cam.width * cam.height
-    samples = np.empty((4, size, spp), dtype=np.float64)
-    samples[:3] = np.asarray(colour.numpy(), dtype=np.float64).reshape(3, size, spp)  # numpy() is (3, rays)
-    samples[3] = np.asarray(hit.numpy(), dtype=np.float64).reshape(size, spp)
-    # A pixel's samples are consecutive rays, added in their order (a slice at a time: numpy's
-    # sum along a short axis is slow).
-    rgba = samples[..., 0].copy()
-    for k in range(1, spp):
-        rgba += samples[..., k]
+    # A pixel's samples are consecutive rays, summed by blocks (each block in order, by one
+    # thread: the same sums at every render).
+    rgba = np.empty((4, size), dtype=np.float64)
+    summed = [dr.block_sum(c, spp) for c in (colour.x, colour.y, colour.z, m.Float(hit))] if spp > 1 else \
+        [colour.x, colour.y, colour.z, m.Float(hit)]
+    dr.eval(*summed)
+    for c, channel in enumerate(summed):
+        rgba[c] = channel.numpy()
     image = np.ascontiguousarray((rgba / spp).astype(np.float32).T).reshape(cam.height, cam.width, 4)
     on_plane = frame.camera_on_cell_plane
     border = np.zeros(size * spp, dtype=bool) if on_plane is None else np.asarray(on_plane.numpy(), dtype=bool)

@@ -215,6 +215,8 @@ class TranslationMemo:
         # posed from the same records with bit-identical matrices, camera and lights (static
         # scenery, a city) skips the per-shape loop too (Bern's 25,563 shapes: 0.2 s a frame).
         # Exact, not the rounded posed-scene hash: a re-rendered frame must equal the full run's.
+        # What other integrators keep from frame to frame (renderfarm.frame.whitted.GeometryMemo).
+        self.integrator_state: dict[str, Any] = {}
         self._scenery_records: tuple | None = None  # held, so that `is` cannot meet a reused id
         self._scenery_key: tuple | None = None
         self._scenery: dict[str, Any] | None = None

@@ -18,14 +18,6 @@ from materials.images import load_rgb
 LOC = Loc("scene.bsdl3", 7, 3)
 
 
-@pytest.fixture(scope="module")
-def mi():
-    mitsuba = pytest.importorskip("mitsuba")
-    mitsuba.set_variant("scalar_rgb")
-    M.register_plugins()
-    return mitsuba
-
-
 def mk(cls, **kw):
     return cls(cls.__name__.lower(), LOC, **kw)
 

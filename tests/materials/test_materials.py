@@ -24,14 +24,6 @@ LOC = Loc("test.bsdl3", 1, 1)
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def mi():
-    mitsuba = pytest.importorskip("mitsuba")
-    mitsuba.set_variant("scalar_rgb")
-    M.register_plugins()
-    return mitsuba
-
-
 def mk(cls, **kw):
     return cls(cls.__name__.lower(), LOC, **kw)
 

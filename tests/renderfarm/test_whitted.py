@@ -16,7 +16,6 @@ import bsdl
 from bsdl.pose import pose
 from renderfarm.frame.render import render_posed
 from renderfarm.io.exr import read_exr
-from renderfarm.scene import backend
 from renderfarm.scene.translate import RenderSettings
 
 CAMERA = """using 3D;
@@ -26,11 +25,8 @@ camera { perspective { eye [0, 0, 10]; lookat [0, 0, 0]; up [0, 1, 0]; fov 60; r
 
 
 @pytest.fixture(scope="module")
-def mi():
-    choice = backend.choose("auto")
-    if choice.variant == "scalar_rgb":
-        pytest.skip("the whitted integrator needs llvm or cuda")
-    return backend.activate(choice)
+def mi(jit_mi):  # noqa: ANN001, ANN201 - the module's name for it
+    return jit_mi
 
 
 def _render(mi, tmp_path: Path, body: str, *, spp: int = 1, seed: int = 0, frame: float = 0.0,  # noqa: ANN001
@@ -171,3 +167,26 @@ def test_the_next_frame_compiles_no_kernel(mi, tmp_path: Path) -> None:  # noqa:
     assert kernels
     compiled = [k for k in kernels if not k.get("cache_hit") and not k.get("cache_disk")]
     assert not compiled, f"{len(compiled)} of {len(kernels)} kernels compiled again"
+
+
+def test_a_static_scene_keeps_its_geometry_and_renders_as_afresh(mi, tmp_path: Path) -> None:  # noqa: ANN001
+    # Only the camera moves: the next frame reuses the Mitsuba scene (its BVH) and still gives
+    # exactly what a fresh render of that frame gives; a moving object builds it anew.
+    from renderfarm.frame.whitted import GeometryMemo
+    from renderfarm.scene.translate import TranslationMemo
+
+    mover = 'move { action (0, 10) { direction ([4,0,0], "id", 0, 1, 0); } %s }\n'
+    camera = "using 3D;\n" + mover % CAMERA.replace("using 3D;", "")
+    path = tmp_path / "scene.bsdl3"
+    path.write_text(camera + OVERHEAD + "sphere (3, [0,0,0]) { whitted { diffuse [1,0,0]; reflectivity .5; } }\n"
+                    + FLOOR.format(material="whitted { diffuse [1,1,1]; }").replace(",0]", ",-3]"))
+    scene = bsdl.parse(path)
+    settings = RenderSettings(spp=2, integrator="whitted")
+    memo, cache = TranslationMemo(), {}
+    images = [render_posed(pose(scene, f, cache=cache), settings, mi, memo=memo).image for f in (1.0, 4.0)]
+    assert not np.array_equal(images[0], images[1])  # the camera moved
+    assert np.array_equal(images[1], render_posed(pose(scene, 4.0), settings, mi).image)
+    geometry = memo.integrator_state["whitted"]
+    assert isinstance(geometry, GeometryMemo)
+    first = geometry.geometry(pose(scene, 5.0, cache=cache), settings, mi)
+    assert geometry.geometry(pose(scene, 6.0, cache=cache), settings, mi).mitsuba is first.mitsuba

@@ -19,7 +19,6 @@ from bsdl.info import summarize
 from bsdl.pose import pose
 from renderfarm.frame import whitted
 from renderfarm.frame.render import render_posed
-from renderfarm.scene import backend
 from renderfarm.scene.booga import booga_scene
 from renderfarm.scene.translate import RenderSettings
 
@@ -58,11 +57,8 @@ def _pictures() -> list:
 
 
 @pytest.fixture(scope="module")
-def mi():
-    choice = backend.choose("auto")
-    if choice.variant == "scalar_rgb":
-        pytest.skip("the whitted integrator needs llvm or cuda")
-    return backend.activate(choice)
+def mi(jit_mi):  # noqa: ANN001, ANN201 - the module's name for it
+    return jit_mi
 
 
 def _read_png(mi, path: Path) -> np.ndarray:  # noqa: ANN001
