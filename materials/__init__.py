@@ -100,9 +100,10 @@ Mapping (BOOGA formulas in reference 10; I = light colour x luminance, A = sum o
                   texture, which projects in texture space (owner space): N = the `normal`
                   parameter or the surface normal, s = N x X (N x Y if zero), t = N x s,
                   (u, v) = (p.s, p.t), times xratio (beta = 0) or rotated by beta and scaled by
-                  (xratio, yratio), plus the displacement, wrapped, bilinear. v runs down the image
-                  from its first stored row (orientation UNKNOWN in the reference). Image codes are
-                  used as linear values (byte/255), like BSDL colours. Reflectivity r > 0:
+                  (xratio, yratio), plus the displacement, wrapped, bilinear. v runs up the image
+                  from its bottom row (booga-shading.md §7.7; the whitted integrator has the
+                  original's texel filter too). Image codes
+                  (byte/255) are decoded from sRGB like the scene's colours. Reflectivity r > 0:
                   blend (1-r) lit part + r mirror, and the lit part gets Ks*|R.V|^n (Phong, ks /
                   (1-r) to undo the blend); without reflectivity `specular` does nothing (as BOOGA).
                   Mesh UVs are not used: the translation merges meshes, and the projection of a

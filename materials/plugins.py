@@ -290,7 +290,9 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
                 u, v = (u * c - v * sn) * self.xratio, (u * sn + v * c) * self.yratio
             u, v = u + self.dx, v + self.dy
             lookup = dr.zeros(mi.SurfaceInteraction3f)
-            lookup.uv = mi.Point2f(u - dr.floor(u), v - dr.floor(v))
+            # BOOGA's image row 0 is the file's bottom row (booga-shading.md §7.7); a Mitsuba
+            # bitmap's v = 0 is its first stored row, the top.
+            lookup.uv = mi.Point2f(u - dr.floor(u), 1.0 - (v - dr.floor(v)))
             return self.image.eval(lookup, active)
 
         def mean(self) -> float:

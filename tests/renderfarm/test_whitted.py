@@ -190,3 +190,28 @@ def test_a_static_scene_keeps_its_geometry_and_renders_as_afresh(mi, tmp_path: P
     assert isinstance(geometry, GeometryMemo)
     first = geometry.geometry(pose(scene, 5.0, cache=cache), settings, mi)
     assert geometry.geometry(pose(scene, 6.0, cache=cache), settings, mi).mitsuba is first.mitsuba
+
+
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_a_polygonmappers_image_lies_as_the_original_maps_it(mi, tmp_path: Path, integrator: str) -> None:  # noqa: ANN001
+    # §7.7 on a plane facing +z: s = N x X = +y, t = N x s = -x, so u runs up the picture (image
+    # columns) and v to the left (image rows, row 0 the file's bottom row). A 2x2 image, file
+    # rows top to bottom [red, green], [blue, white], over the square x in [-1, 0], y in [0, 1].
+    (tmp_path / "quad.ppm").write_bytes(b"P6\n2 2\n255\n" + bytes([255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255]))
+    camera = """using 3D;
+camera { perspective { eye [-.5, .5, 10]; lookat [-.5, .5, 0]; up [0, 1, 0]; fov 5.7248; resolution (32, 32); }
+         background [0, 0, 0]; }
+pointLight (1, [1,1,1]) { position [-.5, .5, 1000]; radius .001; }
+"""
+    body = ('polygon ([-1,0,0], [0,0,0], [0,1,0], [-1,1,0]) { polygonmapper ("quad.ppm", 1, 1, 0, [0, 0]) '
+            '{ ambient [0,0,0]; } }\n')
+    path = tmp_path / "scene.bsdl3"
+    path.write_text(camera + body)
+    scene = bsdl.parse(path)
+    settings = RenderSettings(spp=1 if integrator == "whitted" else 16, integrator=integrator)
+    image = render_posed(pose(scene, 0.0), settings, mi).image[..., :3]
+    # (row, column) of the texel centres: world (-0.25, 0.25) is u = v = 0.25: the bottom row's
+    # first texel (blue); (-0.75, 0.25): the top row's first (red); (-0.25, 0.75): bottom, second (white).
+    for (row, col), colour in (((24, 24), (0, 0, 1)), ((24, 8), (1, 0, 0)), ((8, 24), (1, 1, 1)), ((8, 8), (0, 1, 0))):
+        got = image[row, col]
+        assert (got > 0.5).tolist() == [c > 0.5 for c in colour], (integrator, row, col, got)
