@@ -381,17 +381,6 @@ def _placed(centre: Any, radius: float) -> np.ndarray:
     return m
 
 
-def _light_spheres(posed: PosedScene) -> list[tuple[np.ndarray, float, np.ndarray]]:
-    """(local centre, radius, world matrix) of every point light's sphere: drawn white, seen in
-    mirrors and blocking shadow rays, whether the light is on or off (§6.2, §11.5); it moves with
-    the transforms above the light."""
-    spheres = getattr(posed, "light_spheres", None)
-    if spheres is not None:
-        return [(np.asarray(s.position, float), float(s.radius), s.to_world) for s in spheres]
-    return [(np.asarray(lt.position, float), float(lt.radius if lt.radius is not None else 1.0), np.eye(4))
-            for lt in posed.lights if lt.type == "point"]
-
-
 class _Primitives:
     """The primitive tables and the geometry for Mitsuba, filled one primitive at a time."""
 
@@ -465,9 +454,11 @@ def booga_scene(posed: PosedScene, settings: RenderSettings) -> BoogaScene:
         pm = shape.material
         root = PASS_NODE if pm is None else _texture_node(textures, pm.materials, np.eye(4), pm.owner_to_world)
         prims.add(shape.node, shape.to_world, root)
-    for centre, radius, world in _light_spheres(posed):
-        prims.add(n.Sphere("sphere", Loc("<light sphere>", 0, 0), radius=radius, center=tuple(centre)), world,
-                  LIGHT_NODE)
+    # Every point light's sphere: drawn white, seen in mirrors and blocking shadow rays, whether
+    # the light is on or off (§6.2, §11.5); it moves with the transforms above the light.
+    for sphere in posed.light_spheres:
+        prims.add(n.Sphere("sphere", sphere.loc, radius=float(sphere.radius), center=tuple(sphere.position)),
+                  sphere.to_world, LIGHT_NODE)
     mesh, mesh_prim = prims.mesh()
     count = len(prims.kinds)
     return BoogaScene(
