@@ -25,6 +25,7 @@ from ..nodes import (
     Vec3,
 )
 from ..signatures import convert
+from ..vrml import read_vrml
 from .core import (
     EPS,
     Head,
@@ -104,9 +105,9 @@ def _file(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
     if path is None:
         b.warn(f"file {filename} not found (looked in {b.scene_dir} and the working directory)", _param_loc(head, 0),
                BSDLValueError)
-    elif ".wrl" in filename:
-        b.warn(f"file {filename}: VRML proxies are not supported yet; it renders nothing", _param_loc(head, 0),
-               BSDLUnsupportedError)
+    elif ".wrl" in filename:  # as the original: any name containing .wrl is read as VRML 1.0
+        b.includes.append(path)
+        content = List("list", head.loc, items=tuple(read_vrml(path, b.diagnostics)))
     elif os.path.abspath(path) in b.proxy_stack:
         raise _Rejected(f"file {filename} includes itself (recursive file proxy)", _param_loc(head, 0), BSDLLimitError)
     elif b.load_file is None:

@@ -166,7 +166,7 @@ def test_file_proxy_scene_of_the_corpus(monkeypatch: pytest.MonkeyPatch) -> None
     proxies = [node for node, _ in iter_nodes(scene.objects) if isinstance(node, n.FileProxy)]
     assert proxies
     assert any(p.content is not None and p.content.items for p in proxies)
-    assert any(".wrl" in p.filename and p.content is None for p in proxies)
+    assert any(".wrl" in p.filename and p.content is not None and p.content.items for p in proxies)  # bsdl.vrml
 
 
 def test_switch_with_numeric_string_in_corpus_style(parse_scene) -> None:

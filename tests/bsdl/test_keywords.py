@@ -857,11 +857,12 @@ def test_file_proxy_recursion_is_refused(write_scene) -> None:
         bsdl.parse(b, strict=True)
 
 
-def test_file_proxy_vrml_is_unsupported(parse_scene, write_scene) -> None:
+def test_file_proxy_reads_an_empty_vrml_file(parse_scene, write_scene) -> None:
+    # VRML 1.0 proxies are read by bsdl.vrml (tests/bsdl/test_vrml.py); an empty one holds nothing.
     write_scene("#VRML V1.0 ascii\n", "thing.wrl")
     obj, warnings = one(parse_scene, 'file "thing.wrl";')
-    assert obj.content is None
-    assert len(warnings) == 1 and "VRML" in warnings[0]
+    assert obj.content is not None and not obj.content.items
+    assert warnings == []
 
 
 def test_url_proxy(parse_scene) -> None:
