@@ -1,7 +1,7 @@
 """The whitted integrator against the original's own pictures (shared/oracle/img): with
---compat booga and one ray per pixel, every picture of a scene without buildings or shader
-programs has at least 99 % of its pixels within 3/255 of the original, compared as the original
-wrote them (clamp(c) x 255, rounded, no curve). Pixels whose surface lies on a checker's cell plane
+--compat booga and one ray per pixel, every picture of a scene without shader programs (the city
+scenes' buildings included) has at least 99 % of its pixels within 3/255 of the original,
+compared as the original wrote them (clamp(c) x 255, rounded, no curve). Pixels whose surface lies on a checker's cell plane
 (where the original's own last bits decide the cell, booga-shading.md §7.5) are masked and counted.
 
 More pictures like these are held back for acceptance: the test takes whatever is in the folder.
@@ -32,8 +32,8 @@ THRESHOLD = 0.99
 PICTURED_AS = {"clock": [("position [  20,   0, 0];", "position [20, 0, 0.01]; radius 0.0001;")]}
 # What the project cannot render yet, with the reason (the test fails loudly once it can).
 KNOWN_GAPS = {
-    "proxies_file3d_0": "VRML proxies are not supported (the .wrl sphere renders nothing), and the original "
-                        "lights this scene with about one extra unit of Kd-weighted light that no BSDL light explains",
+    "proxies_file3d_0": "the original lights this scene (a BSDL file proxy and a VRML one) with about one extra "
+                        "unit of Kd-weighted light that no light of the scene explains",
 }
 
 
@@ -92,9 +92,8 @@ def test_whitted_reproduces_the_originals_picture(mi, png: Path, tmp_path: Path)
     if not path.exists():
         pytest.skip(f"no scene {path.relative_to(SHARED)} for {png.name}")
     scene = bsdl.parse(_scene_text(path, tmp_path))
-    info = summarize(scene)
-    if info["buildings"]["count"] or "shader" in info["materials"]:
-        pytest.skip("buildings and shader programs are measured apart")
+    if "shader" in summarize(scene)["materials"]:
+        pytest.skip("shader programs do not run yet (issue 16)")
     reference = _read_png(mi, png)
     height, width = reference.shape[:2]
     settings = RenderSettings(spp=1, resolution=(width, height), compat="booga", integrator="whitted")
