@@ -372,12 +372,20 @@ class _Evaluator:
     def __init__(self, diagnostics: Diagnostics) -> None:
         self.diagnostics = diagnostics
         self.out: list[n.Object] = []
+        self.visits = 0
+        # One Phong per (Material state, value index), shared by the shapes that use it: renderers
+        # key their texture caches on the objects. The state dict is kept alive with its Phong, so
+        # its id cannot be reused while the entry exists.
+        self.phongs: dict[tuple[int, int], tuple[dict, n.Phong]] = {}
 
     def children(self, nodes: list[_VNode], state: _State) -> None:
         for node in nodes:
             self.visit(node, state)
 
     def visit(self, node: _VNode, state: _State) -> None:
+        self.visits += 1
+        if self.visits > _MAX_SHAPES:  # DEF/USE chains multiply visits even where they emit nothing
+            raise BSDLLimitError(f"VRML file makes more than {_MAX_SHAPES} node visits (DEF/USE multiplied)", node.loc)
         kind = node.type
         f = {k: v for k, (v, _) in node.fields.items()}
         if kind in ("Separator", "WWWAnchor"):
@@ -412,12 +420,18 @@ class _Evaluator:
     # ------------------------------------------------------------------------------- shapes
 
     def phong(self, state: _State, index: int, loc: Loc) -> n.Phong:
+        key = (id(state.material), index)
+        if key in self.phongs:
+            return self.phongs[key][1]
+
         def pick(name: str) -> n.Vec3:
             values = state.material[name]
             return values[index] if 0 <= index < len(values) else values[0]
 
-        return n.Phong("phong", loc, ambient=pick("ambientColor"), diffuse=pick("diffuseColor"),
-                       specular=pick("specularColor"), specpow=0)
+        phong = n.Phong("phong", loc, ambient=pick("ambientColor"), diffuse=pick("diffuseColor"),
+                        specular=pick("specularColor"), specpow=0)
+        self.phongs[key] = (state.material, phong)
+        return phong
 
     def per_part(self, state: _State) -> bool:
         return state.binding in ("PER_PART", "PER_PART_INDEXED", "PER_FACE", "PER_FACE_INDEXED")

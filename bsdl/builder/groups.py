@@ -25,7 +25,6 @@ from ..nodes import (
     Vec3,
 )
 from ..signatures import convert
-from ..vrml import read_vrml
 from .core import (
     EPS,
     Head,
@@ -107,6 +106,8 @@ def _file(b: SceneBuilder, head: Head, spec: KeywordSpec, p: list, state: _Child
                BSDLValueError)
     elif ".wrl" in filename:  # as the original: any name containing .wrl is read as VRML 1.0
         b.includes.append(path)
+        from ..vrml import read_vrml  # here: bsdl.vrml imports the builder's matrices (a cycle at import)
+
         content = List("list", head.loc, items=tuple(read_vrml(path, b.diagnostics)))
     elif os.path.abspath(path) in b.proxy_stack:
         raise _Rejected(f"file {filename} includes itself (recursive file proxy)", _param_loc(head, 0), BSDLLimitError)

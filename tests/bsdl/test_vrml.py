@@ -187,3 +187,20 @@ def test_rotation_is_in_radians(write_scene, parse_scene) -> None:
     scene = proxy_scene(write_scene, parse_scene, HEADER + f"Rotation {{ rotation 1 0 0 {math.pi / 2} }}\nSphere {{ }}\n")
     (sphere,) = content(scene)
     np.testing.assert_allclose(np.array(sphere.transform).reshape(4, 4) @ [0, 1, 0, 1], [0, 0, 1, 1], atol=1e-12)
+
+
+def test_shapes_of_one_material_share_one_phong(write_scene, parse_scene) -> None:
+    # Renderers key their texture caches on the objects: 6 faces of one Material, one Phong.
+    items = content(proxy_scene(write_scene, parse_scene, CUBE))
+    assert len({id(f.materials[0]) for f in items[:6]}) == 1
+
+
+def test_a_def_use_chain_that_emits_nothing_is_refused(write_scene, parse_scene, monkeypatch) -> None:
+    # 2^k visits without a shape: the limit counts visits, not only shapes.
+    import bsdl.vrml
+
+    monkeypatch.setattr(bsdl.vrml, "_MAX_SHAPES", 1000)
+    chain = HEADER + "DEF A0 Group { }\n" + "".join(f"DEF A{i} Group {{ USE A{i - 1} USE A{i - 1} }}\n"
+                                                  for i in range(1, 16))
+    with pytest.raises(bsdl.BSDLError, match="visits"):
+        proxy_scene(write_scene, parse_scene, chain, strict=False)
