@@ -46,7 +46,7 @@ def main(names: list[str]) -> None:
         for integrator, spp in (("whitted", 1), ("path", 256)):
             settings = RenderSettings(spp=spp, resolution=(width, height), compat="booga", integrator=integrator)
             image = render_posed(posed, settings, mi).image[..., :3]
-            shown = to_display8(image, "booga" if integrator == "whitted" else "srgb")
+            shown = to_display8(image, settings.view)
             panels.append(shown)
             # What a user sees of each (the path tracer's frames through its sRGB view) against the
             # original's bytes.

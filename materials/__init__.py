@@ -11,6 +11,7 @@ API
     fallback_reason(material) -> str | None a warning for materials rendered only approximately
     range_warnings(material) -> [str]       one warning per texture whose reflectances are clamped
     srgb_to_linear(values) -> ndarray       the sRGB curve's decoding (colours as colour-picker values)
+    linear_colour(colour, srgb) -> [r, g, b] a BSDL colour as the renderer's value (decoded when srgb)
 
 Contract with the translation
     * Lights are calibrated by the caller: a point light of BOOGA illumination c becomes a Mitsuba
@@ -131,7 +132,7 @@ lights neighbours through indirect bounces), polygonmapper -> diffuse of the ima
 (only a checker's emission inside a checker keeps its Python texture). material_key is unchanged.
 """
 
-from .colours import srgb_to_linear
+from .colours import linear_colour, srgb_to_linear
 from .mapping import (
     EMITTER_KEY,
     ambient_radiance,
@@ -144,4 +145,4 @@ from .mapping import (
 from .plugins import bind_scene, register_plugins, release_unused_scenes
 
 __all__ = ["EMITTER_KEY", "ambient_radiance", "bind_scene", "bsdf_for", "fallback_reason", "material_key",
-           "range_warnings", "register_plugins", "release_unused_scenes", "split_emitter", "srgb_to_linear"]
+           "linear_colour", "range_warnings", "register_plugins", "release_unused_scenes", "split_emitter", "srgb_to_linear"]

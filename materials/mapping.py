@@ -16,7 +16,7 @@ import numpy as np
 from bsdl import nodes as n
 from bsdl.pose import PosedMaterial
 
-from .colours import srgb_to_linear
+from .colours import linear_colour
 from .plugins import CELL_NUDGE, UNLIT_SAMPLING_WEIGHT, matrix_string
 
 EMITTER_KEY = "__emitter__"
@@ -117,7 +117,7 @@ def _unit(x: float) -> float:
 
 def _colour(color: Sequence[float], ctx: _Context) -> list[float]:
     """A BSDL colour as the renderer's linear value (decoded when ctx.srgb)."""
-    return [float(c) for c in (srgb_to_linear(np.asarray(color, dtype=float)) if ctx.srgb else color)]
+    return linear_colour(color, ctx.srgb)
 
 
 def _reflectance(color: Sequence[float], ctx: _Context) -> dict:

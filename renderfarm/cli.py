@@ -19,7 +19,7 @@ from bsdl.info import summarize
 from renderfarm.errors import RenderError
 from renderfarm.frame.quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
 from renderfarm.io.views import VIEWS
-from renderfarm.scene.backend import INTEGRATORS, VARIANTS
+from renderfarm.scene.backend import INTEGRATORS, VARIANTS, integrator_for
 from renderfarm.versions import __version__, versions
 
 
@@ -321,14 +321,12 @@ def render(scene: str, **options: Any) -> None:
 
 def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: ANN202 - a farm.job.RenderJob
     """The RenderJob that `render`'s options describe."""
-    from dataclasses import replace
 
     from renderfarm.farm.frames import parse_frames
     from renderfarm.farm.job import DaskCluster, LocalWorkers, RenderJob, default_frames, default_out
     from renderfarm.farm.policy import RecyclePolicy
     from renderfarm.frame.quality import resolve_quality
     from renderfarm.io.movie import MovieSettings
-    from renderfarm.io.views import view_for
     from renderfarm.scene.translate import RenderSettings
 
     frames = default_frames(parsed) if o.frames_spec is None else parse_frames(o.frames_spec)
@@ -337,10 +335,7 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: AN
     settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(o.resolution),
                               compat=o.compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
                               denoise_quality=preset.denoise_quality, time_limit=o.time_limit,
-                              integrator=o.integrator or ("whitted" if o.compat == "booga" else "path"))
-    if settings.integrator == "whitted":
-        settings = replace(settings, denoise=False)  # nothing to denoise: no noise
-    settings = replace(settings, view=o.view or view_for(settings.integrator))
+                              integrator=integrator_for(o.compat, o.integrator), view=o.view)
     recycle = RecyclePolicy(o.recycle_after, o.recycle_growth << 20)
     if o.scheduler or o.cluster:
         executor = DaskCluster(o.scheduler, _cluster_size(o.scheduler, o.cluster), o.shared_output, o.threads,
@@ -599,10 +594,11 @@ def check(scene: str, golden_dir: str, frames_spec: str | None, update: bool, re
         if not update:
             raise RenderError("--spp, --resolution, --seed, --denoise, --compat and --integrator only apply with "
                               "--update (a check renders with the golden's settings)")
-        settings = GoldenSettings()
+        settings, integrator = GoldenSettings(), integrator_for(compat, integrator)
         settings = replace(settings, spp=spp or settings.spp, resolution=_resolution(resolution) or settings.resolution,
-                           base_seed=settings.base_seed if seed is None else seed, denoise=bool(denoise),
-                           compat=compat, integrator=integrator or ("whitted" if compat == "booga" else "path"))
+                           base_seed=settings.base_seed if seed is None else seed,
+                           denoise=bool(denoise) and integrator == "path",  # whitted frames have no noise
+                           compat=compat, integrator=integrator)
     report = report_dir or str(Path("render") / "check" / Path(golden_dir).name)
     result = run_check(scene, golden_dir, frames=frames, update=update, variant=variant, report_dir=report,
                        settings=settings, pixels=not snapshots_only)

@@ -322,23 +322,20 @@ def _render(scene, frames: list[float], gs: GoldenSettings, out_dir: Path, mi, v
     from renderfarm.farm.frames import frame_filename
     from renderfarm.farm.job import InProcess, RenderJob, run_job
     from renderfarm.io.exr import read_exr
-    from renderfarm.io.views import DEFAULT_VIEW, header_view, view_for
     from renderfarm.scene.translate import RenderSettings
 
     settings = RenderSettings(spp=gs.spp, max_depth=gs.max_depth, resolution=tuple(gs.resolution), compat=gs.compat,
-                              denoise=gs.denoise and gs.integrator == "path", integrator=gs.integrator,
-                              view=view_for(gs.integrator))  # as a render of the integrator records it
+                              denoise=gs.denoise, integrator=gs.integrator)
     job = RenderJob(scene, Path(scene.path), tuple(frames), out_dir, settings, variant=variant,
                     base_seed=gs.base_seed, force=True, retries=0, executor=InProcess(mi), movie=None)
     report = run_job(job).farm
     if report.failed or report.stopped:
         frame, why = next(iter(report.failed.items()), (frames[0], report.stopped))
         raise RenderError(f"frame {frame:g} did not render: {why}")
-    images, view = {}, DEFAULT_VIEW
-    for f in frames:
-        images[f], header = read_exr(out_dir / frame_filename(f), "raw" if gs.denoise else None)
-        view = header_view(header)  # one render's frames share their settings, the view too
-    return images, view
+    # The layer the frames have: raw only where they were denoised (never by the whitted integrator).
+    layer = "raw" if settings.denoise else None
+    images = {f: read_exr(out_dir / frame_filename(f), layer)[0] for f in frames}
+    return images, settings.view  # what the frames' headers record
 
 
 def _activate(variant: str):  # noqa: ANN202 - (mi, variant)

@@ -189,13 +189,23 @@ def _first_pose(job: RenderJob, pose_cache: dict):  # noqa: ANN202 - a PosedScen
 
 
 def _check_first_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 - a backend.Choice, a PosedScene
-    """Translate and load the first frame here, once per job, before any worker gets a frame
-    (translate.check_frame): what would fail every frame in the workers (a material Mitsuba
-    refuses) fails now, as one RenderError naming the scene file and line."""
-    if job.settings.integrator == "whitted":
-        _check_whitted_frame(job, choice, first)
-        return
+    """Check the first frame here, once per job, before any worker gets a frame: what would fail
+    every frame in the workers fails now, as one RenderError naming the scene file and line. The
+    path tracer's frame is translated and loaded (translate.check_frame: a material Mitsuba
+    refuses); the whitted integrator needs a JIT variant and its texture tables (images read)."""
     from renderfarm.frame.render import frame_settings
+
+    settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
+    try:
+        if settings.integrator == "whitted":
+            _check_whitted_frame(choice, first)
+        else:
+            _check_path_frame(job, choice, first, settings)
+    except RenderError as err:
+        raise RenderError(f"{job.scene_path}: {err}") from None
+
+
+def _check_path_frame(job: RenderJob, choice, first, settings) -> None:  # noqa: ANN001
     from renderfarm.scene import backend
     from renderfarm.scene.translate import check_frame
 
@@ -205,28 +215,17 @@ def _check_first_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 -
         # The process's variant if it has one (one per process; what is checked does not depend
         # on it: the job's variant decides the materials through frame_settings), else the job's.
         mi = backend.activate(backend.active_choice() or choice)
-    settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
-    try:
-        check_frame(first, settings, mi)
-    except RenderError as err:
-        raise RenderError(f"{job.scene_path}: {err}") from None
+    check_frame(first, settings, mi)
 
 
-def _check_whitted_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 - a backend.Choice, a PosedScene
-    """The whitted integrator runs on drjit's JIT backends only, and builds its own tables of the
-    frame (renderfarm.scene.booga): both are checked before any worker starts."""
-    from renderfarm.frame.render import frame_settings
-    from renderfarm.scene.booga import booga_scene
+def _check_whitted_frame(choice, first) -> None:  # noqa: ANN001 - a backend.Choice, a PosedScene
+    from renderfarm.scene.booga import texture_table
 
     if choice.variant == "scalar_rgb":
         raise RenderError("the whitted integrator needs Mitsuba's llvm or cuda variant, and this run has "
                           f"scalar_rgb{' (' + choice.warning + ')' if choice.warning else ''}; "
                           "`make setup` installs a libLLVM >= 17 for llvm")
-    settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
-    try:
-        booga_scene(first, settings)
-    except RenderError as err:
-        raise RenderError(f"{job.scene_path}: {err}") from None
+    texture_table(first)
 
 
 def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice

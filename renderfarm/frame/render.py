@@ -13,7 +13,6 @@ import numpy as np
 import bsdl
 from bsdl.pose import PosedScene, pose
 from renderfarm.io.exr import write_exr
-from renderfarm.scene.booga import booga_scene
 from renderfarm.scene.translate import (
     RenderSettings,
     TranslationMemo,
@@ -104,7 +103,6 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     colour, aux = _Accumulator(), _Accumulator()
     passes = 0
     whitted = settings.integrator == "whitted"
-    denoise = settings.denoise and not whitted  # the whitted integrator has no noise to remove
     while True:
         for k in range(samples):
             if k < len(loaded):
@@ -113,11 +111,9 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                 sub = posed if samples == 1 else pose_at(posed.frame + shutter * ((k + 0.5) / samples - 0.5))
                 sub_settings = replace(settings, spp=spp_of[k])
                 if whitted:
-                    if memo is None:
-                        scene = whitted_integrator.Geometry(booga_scene(sub, sub_settings), mi)
-                    else:
-                        geometry = memo.integrator_state.setdefault("whitted", whitted_integrator.GeometryMemo())
-                        scene = geometry.geometry(sub, sub_settings, mi)
+                    state = {} if memo is None else memo.integrator_state
+                    geometry = state.setdefault("whitted", whitted_integrator.GeometryMemo())
+                    scene = geometry.geometry(sub, sub_settings, mi)
                 else:
                     desc = translate(sub, sub_settings, memo)
                     resample = desc["sensor"].get("__resample__")
@@ -129,7 +125,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
                 colour.add(whitted_integrator.render(scene, seed, spp_of[k]), spp_of[k])
             else:
                 colour.add(mi.render(scene, seed=seed, spp=spp_of[k]), spp_of[k])
-            if denoise:
+            if settings.denoise:  # never with the whitted integrator (RenderSettings)
                 samples_aux = aux_spp(spp_of[k])
                 aux.add(mi.render(scene, integrator=_aux_integrator(mi), seed=seed, spp=samples_aux), samples_aux)
             del scene  # one loaded scene at a time unless the passes reuse them
@@ -141,7 +137,7 @@ def render_posed(posed: PosedScene, settings: RenderSettings, mi, motion_blur: i
     if resample is not None:
         image = resample_rows(image, resample[1])
     layers: dict[str, np.ndarray] = {}
-    if denoise:
+    if settings.denoise:
         # Denoised before the background is composited: the flat background stays exact (the
         # network would otherwise tint it by a few thousandths) and nothing of it bleeds into
         # the objects; uncovered pixels are black with zero albedo and normal, consistently.
@@ -201,7 +197,7 @@ def render_frame(scene: bsdl.Scene, frame: float, settings: RenderSettings, path
     metadata: dict[str, Any] = {
         "frame": float(frame), "integrator": settings.integrator, "scene_hash": posed.hash, "scene": str(scene.path), "spp": settings.spp,
         "seed": seed, "variant": variant, "max_depth": settings.max_depth, "motion_blur": motion_blur,
-        "spp_taken": rendered.spp, "passes": rendered.passes, "denoised": settings.denoise and settings.integrator != "whitted",
+        "spp_taken": rendered.spp, "passes": rendered.passes, "denoised": settings.denoise,
         "time_limit": settings.time_limit or 0.0,
         # How the frame is meant to be seen (renderfarm.io.tonemap.VIEWS): the movie and stills
         # show it so unless told otherwise.

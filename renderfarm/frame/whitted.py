@@ -45,6 +45,37 @@ def _take(dr, values: Any, index: Any) -> Any:  # noqa: ANN001 - drjit
     return type(values)(*(dr.gather(type(c), c, index) for c in (values.x, values.y, values.z)))
 
 
+def _upload(kind: Any, values: np.ndarray | None) -> Any:
+    """A table as a flat device array of `kind`; an empty scene's tables hold one zero, since a
+    gather needs a source even where every lane is masked off."""
+    if values is None or not values.size:
+        return kind(np.zeros(1, dtype=bool if kind.__name__ == "Bool" else np.float64))
+    return kind(np.ascontiguousarray(values).ravel())
+
+
+class _Affine:
+    """A 3 x 4 matrix per lane, gathered from a flat table of 12 doubles per entry: applied to
+    points (with the translation), to vectors (without) and, transposed, to normals."""
+
+    def __init__(self, dr, m, table: Any, index: Any, active: Any = True) -> None:  # noqa: ANN001 - drjit
+        self.m = m
+        self.rows = [dr.gather(m.Float64, table, index * 12 + k, active) for k in range(12)]
+
+    def point(self, p: Any) -> Any:
+        r = self.rows
+        return self.m.Array3f64(*(r[4 * i] * p.x + r[4 * i + 1] * p.y + r[4 * i + 2] * p.z + r[4 * i + 3]
+                                  for i in range(3)))
+
+    def vector(self, v: Any) -> Any:
+        r = self.rows
+        return self.m.Array3f64(*(r[4 * i] * v.x + r[4 * i + 1] * v.y + r[4 * i + 2] * v.z for i in range(3)))
+
+    def transposed(self, n: Any) -> Any:
+        """M^T n of the linear part: a normal from the local space of a world-to-local map."""
+        r = self.rows
+        return self.m.Array3f64(*(r[c] * n.x + r[4 + c] * n.y + r[8 + c] * n.z for c in range(3)))
+
+
 def _module(mi):  # noqa: ANN001, ANN202 - the drjit array namespace of the active variant
     import drjit as dr
 
@@ -67,20 +98,20 @@ class Geometry:
         m = self.m
         self.scene = scene
         self.mitsuba = B.load_geometry(scene, mi)
-        self.face_prim = m.UInt(scene.mesh_prim if len(scene.mesh_prim) else np.zeros(1, np.uint32))
         mesh = scene.mesh
-        self.mesh_faces = m.UInt(mesh.faces.ravel() if mesh is not None else np.zeros(3, np.uint32))
-        self.mesh_positions = m.Float(mesh.positions.ravel() if mesh is not None else np.zeros(9, np.float32))
-        self.mesh_normals = (m.Float(mesh.normals.ravel()) if mesh is not None and mesh.normals is not None else None)
+        self.face_prim = _upload(m.UInt, scene.mesh_prim)
+        self.mesh_faces = _upload(m.UInt, None if mesh is None else mesh.faces)
+        self.mesh_positions = _upload(m.Float, None if mesh is None else mesh.positions)
+        self.mesh_normals = None if mesh is None or mesh.normals is None else _upload(m.Float, mesh.normals)
         # Which primitive and texture kinds the frame has: code for the others is left out of its
         # kernels (a frame has the kernels of its scene, so they are still compiled once).
         self.prim_kinds = {int(k) for k in np.unique(scene.prim_kind)}
         self.texture_kinds = {int(k) for k in np.unique(scene.textures["kind"])}
-        self.prim_kind = m.UInt(scene.prim_kind if len(scene.prim_kind) else np.zeros(1, np.uint32))
-        self.prim_texture = m.UInt(scene.prim_texture if len(scene.prim_texture) else np.zeros(1, np.uint32))
-        self.prim_to_local = m.Float64(scene.prim_to_local.ravel() if len(scene.prim_kind) else np.zeros(12))
-        self.prim_params = m.Float64(scene.prim_params.ravel() if len(scene.prim_kind) else np.zeros(B.PARAMS))
-        self.prim_normalise = m.Bool(scene.prim_normalise if len(scene.prim_kind) else np.zeros(1, bool))
+        self.prim_kind = _upload(m.UInt, scene.prim_kind)
+        self.prim_texture = _upload(m.UInt, scene.prim_texture)
+        self.prim_to_local = _upload(m.Float64, scene.prim_to_local)
+        self.prim_params = _upload(m.Float64, scene.prim_params)
+        self.prim_normalise = _upload(m.Bool, scene.prim_normalise)
         t = scene.textures
         self.tex_kind = m.UInt(t["kind"])
         self.tex_ambient = m.Float(t["ambient"].ravel())
@@ -255,12 +286,10 @@ class _Frame:
         """(t, found) of the nearest intersection beyond `start` of each ray with its primitive's
         true sphere, in float64 in the sphere's own coordinates (an ellipsoid in the world's)."""
         dr, m, geo = self.dr, self.m, self.geo
-        rows = [dr.gather(m.Float64, geo.prim_to_local, prim * 12 + k, active) for k in range(12)]
+        to_local = _Affine(dr, m, geo.prim_to_local, prim, active)
         centre = m.Array3f64(*(dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + k, active) for k in range(3)))
         radius = dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + 3, active)
-        ol = m.Array3f64(*(rows[4 * r] * o.x + rows[4 * r + 1] * o.y + rows[4 * r + 2] * o.z + rows[4 * r + 3]
-                           for r in range(3))) - centre
-        dl = m.Array3f64(*(rows[4 * r] * d.x + rows[4 * r + 1] * d.y + rows[4 * r + 2] * d.z for r in range(3)))
+        ol, dl = to_local.point(o) - centre, to_local.vector(d)
         a = dr.squared_norm(dl)
         b = dr.dot(ol, dl)
         # |ol|^2 - r^2 as (|ol| - r)(|ol| + r): no cancellation for a small sphere far away.
@@ -279,29 +308,21 @@ class _Frame:
     def surface(self, prim: Any, o: Any, d: Any, t: Any, flat_n: Any, smooth_n: Any) -> tuple[Any, Any]:
         """The hit point (planes: intersected again in float64) and BOOGA's normal there."""
         dr, m, geo = self.dr, self.m, self.geo
-        rows = [dr.gather(m.Float64, geo.prim_to_local, prim * 12 + k) for k in range(12)]
-        lin = [[rows[4 * r + c] for c in range(3)] for r in range(3)]
-
-        def to_local(p: Any, w: float) -> Any:
-            return m.Array3f64(*(lin[r][0] * p.x + lin[r][1] * p.y + lin[r][2] * p.z + w * rows[4 * r + 3]
-                                 for r in range(3)))
-
+        to_local = _Affine(dr, m, geo.prim_to_local, prim)
         param = [dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + k) for k in range(B.PARAMS)]
         vec = [m.Array3f64(param[k], param[k + 1], param[k + 2]) for k in range(0, B.PARAMS, 3)]
         kind = dr.gather(m.UInt, geo.prim_kind, prim)
         # Planes: Mitsuba's float32 distance leaves a hit on z = 0 some 1e-7 off the plane, and
         # that decides checker cells there (§7.5): intersect the primitive's plane (its normal and
         # a point of it, vec[0] and vec[1]) again in float64.
-        o_local, d_local = to_local(o, 1.0), to_local(d, 0.0)
+        o_local, d_local = to_local.point(o), to_local.vector(d)
         denom = dr.dot(vec[0], d_local)
         t_plane = dr.dot(vec[0], vec[1] - o_local) / denom
         refine = (kind == B.PLANE) & (dr.abs(denom) > 1e-12) & (dr.abs(t_plane - t) < 1e-3 * (1.0 + t))
         t = dr.select(refine, t_plane, t)
         p = o + d * t
-        pl = to_local(p, 1.0)
-        n_local = self._local_normal(kind, pl, vec, param)
-        world = m.Array3f64(*(lin[0][c] * n_local.x + lin[1][c] * n_local.y + lin[2][c] * n_local.z
-                              for c in range(3)))
+        n_local = self._local_normal(kind, to_local.point(p), vec, param)
+        world = to_local.transposed(n_local)  # the inverse transpose of the local-to-world map
         normalise = dr.gather(m.Bool, geo.prim_normalise, prim)
         world = dr.select(normalise, dr.normalize(world), world)
         world = dr.select(kind == B.MESH_FLAT, flat_n, dr.select(kind == B.MESH_SMOOTH, smooth_n, world))
@@ -334,8 +355,8 @@ class _Frame:
             if not dr.any(checker):
                 return hit, node, steps, on_plane
             ph = _take(dr, p, hit)
-            rows = [dr.gather(m.Float64, geo.tex_to_texture, node * 12 + k) for k in range(12)]
-            a = [rows[4 * r] * ph.x + rows[4 * r + 1] * ph.y + rows[4 * r + 2] * ph.z + rows[4 * r + 3] for r in range(3)]
+            tcs = _Affine(dr, m, geo.tex_to_texture, node).point(ph)
+            a = [tcs.x, tcs.y, tcs.z]
             cells, border = m.UInt(0), m.Float64(0.0)
             found = m.Bool(False)
             for x in a:
@@ -471,9 +492,7 @@ class _Frame:
         """The mapper's filtered texel at P (§7.7 steps 1-4, its top-row quirk included)."""
         dr, m, geo = self.dr, self.m, self.geo
         x = [dr.gather(m.Float64, geo.tex_extra, node * B.EXTRA + k) for k in range(B.EXTRA)]
-        rows = [dr.gather(m.Float64, geo.tex_to_texture, node * 12 + k) for k in range(12)]
-        po = m.Array3f64(*(rows[4 * r] * p.x + rows[4 * r + 1] * p.y + rows[4 * r + 2] * p.z + rows[4 * r + 3]
-                           for r in range(3)))
+        po = _Affine(dr, m, geo.tex_to_texture, node).point(p)
         no = m.Array3f64(*(x[12 + c] * nrm.x + x[15 + c] * nrm.y + x[18 + c] * nrm.z for c in range(3)))  # W^T N
         no = dr.select(x[21] != 0.0, no, dr.normalize(no))
         n0 = dr.select(x[8] != 0.0, m.Array3f64(x[5], x[6], x[7]), no)

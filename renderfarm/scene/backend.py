@@ -26,6 +26,12 @@ VARIANTS = ("auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
 # The integrators a frame renders with: Mitsuba's path tracer, or the original raytracer's shading
 # (renderfarm.frame.whitted, which needs a JIT variant: llvm or cuda).
 INTEGRATORS = ("path", "whitted")
+
+
+def integrator_for(compat: str | None, integrator: str | None) -> str:
+    """The integrator a render uses: the one asked for, else whitted for --compat booga (the
+    original's pictures), else the path tracer."""
+    return integrator or ("whitted" if compat == "booga" else "path")
 MIN_LLVM = 17
 _SYSTEM_GLOBS = ("/usr/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
                  "/usr/lib/wsl/lib/libLLVM*.so*", "/usr/lib64/libLLVM*.so*")

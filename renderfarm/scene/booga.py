@@ -30,7 +30,7 @@ from materials.mapping import FALLBACK_GREY
 from renderfarm.errors import RenderError
 
 from .geometry import MeshData, merge, tessellate, text_layout
-from .translate import NO_CAMERA, RenderSettings, _canonical, _mesh, resolution_of
+from .translate import NO_CAMERA, RenderSettings, canonical_mesh, mitsuba_mesh, resolution_of
 
 # Normal kinds (the hit primitive's normal function, §4.1).
 MESH_FLAT = 0  # the tessellated face's own normal (polyextrude faces, decompositions)
@@ -423,7 +423,7 @@ class _Primitives:
         # Only the analytic round primitives get finer: curves' thin tubes stay sub-pixel at any
         # fineness, and 16x their triangles cost seconds of BVH build.
         quality = max(self.quality, ROUND_QUALITY) if isinstance(node, ROUND) else self.quality
-        mesh, local = _canonical(node, quality, self.units)
+        mesh, local = canonical_mesh(node, quality, self.units)
         if mesh is not None:
             self.meshes.append((mesh, world if local is None else world @ local))
             self.mesh_owner.append(prim)
@@ -445,14 +445,21 @@ class _Primitives:
         return (mesh if len(mesh.faces) else None), owner
 
 
+def texture_table(posed: PosedScene) -> tuple[TextureTable, list[int]]:
+    """The texture nodes of a frame and each shape's root node (its images read): what of a
+    frame can fail without building its geometry (the job checks the first frame with it)."""
+    textures = _new_textures()
+    roots = [PASS_NODE if (pm := shape.material) is None
+             else _texture_node(textures, pm.materials, np.eye(4), pm.owner_to_world) for shape in posed.shapes]
+    return textures, roots
+
+
 def booga_scene(posed: PosedScene, settings: RenderSettings) -> BoogaScene:
     """The tables and geometry of one posed frame."""
     camera = booga_camera(posed, settings)
-    textures = _new_textures()
+    textures, roots = texture_table(posed)
     prims = _Primitives(settings)
-    for shape in posed.shapes:
-        pm = shape.material
-        root = PASS_NODE if pm is None else _texture_node(textures, pm.materials, np.eye(4), pm.owner_to_world)
+    for shape, root in zip(posed.shapes, roots, strict=True):
         prims.add(shape.node, shape.to_world, root)
     # Every point light's sphere: drawn white, seen in mirrors and blocking shadow rays, whether
     # the light is on or off (§6.2, §11.5); it moves with the transforms above the light.
@@ -474,6 +481,6 @@ def load_geometry(scene: BoogaScene, mi) -> Any:  # noqa: ANN001
     matter); its one shape's faces are `scene.mesh_prim`'s."""
     desc: dict[str, Any] = {"type": "scene"}
     if scene.mesh is not None:
-        desc["mesh"] = _mesh(mi, "mesh", {"positions": scene.mesh.positions, "faces": scene.mesh.faces,
+        desc["mesh"] = mitsuba_mesh(mi, "mesh", {"positions": scene.mesh.positions, "faces": scene.mesh.faces,
                                           "normals": scene.mesh.normals, "bsdf": {"type": "diffuse"}})
     return mi.load_dict(desc)

@@ -20,6 +20,7 @@ from bsdl import nodes as n
 from bsdl.errors import Loc
 from bsdl.pose import PosedCamera, PosedScene
 from renderfarm.errors import RenderError
+from renderfarm.io.views import view_for
 
 from .geometry import MeshData, merge, tessellate
 
@@ -44,9 +45,18 @@ class RenderSettings:
     # "path" (Mitsuba's path tracer, physically based) or "whitted" (the original raytracer's
     # shading, renderfarm.frame.whitted); --compat booga implies "whitted" unless told otherwise.
     integrator: str = "path"
-    # How the frames are meant to be seen (renderfarm.io.tonemap.VIEWS), recorded in each EXR's
-    # header for the movie and stills; not in fingerprint(): it changes no pixel.
-    view: str = "srgb"
+    # How the frames are meant to be seen (renderfarm.io.views.VIEWS), recorded in each EXR's
+    # header for the movie and stills; not in fingerprint(): it changes no pixel. None: the
+    # integrator's own (view_for).
+    view: str | None = None
+
+    def __post_init__(self) -> None:
+        # What the integrator implies, decided here once for every caller: the whitted
+        # integrator has no noise to denoise, and each integrator has its own default view.
+        if self.integrator == "whitted" and self.denoise:
+            object.__setattr__(self, "denoise", False)
+        if self.view is None:
+            object.__setattr__(self, "view", view_for(self.integrator))
 
     def fingerprint(self) -> dict[str, Any]:
         # The integrator only when it is not the path tracer: folders rendered before it existed
@@ -159,7 +169,7 @@ def _ellipsoids(centers: np.ndarray, radii: np.ndarray, worlds: np.ndarray):  # 
 _UNIT_BOX = n.Box("box", Loc("<unit box>", 0, 0), corner1=(0.0, 0.0, 0.0), corner2=(1.0, 1.0, 1.0))
 
 
-def _canonical(node: n.Object, quality: float, units: dict):  # noqa: ANN202 - (MeshData | None, local 4x4)
+def canonical_mesh(node: n.Object, quality: float, units: dict):  # noqa: ANN202 - (MeshData | None, local 4x4)
     if isinstance(node, n.Box):
         (a0, a1, a2), (b0, b1, b2) = node.corner1, node.corner2
         lo = (min(a0, b0), min(a1, b1), min(a2, b2))
@@ -286,8 +296,10 @@ def translate(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo
     if memo is None or stand_ins:
         desc.update(_scenery(posed, settings, None, stand_ins))
         return desc
+    # The eye decides which spheres are tessellated (_far_sphere). It moves only with its item's
+    # matrix, which the key has already; named, so that the key says what the scenery depends on.
     key = (posed.item_worlds.tobytes(), repr(_lights_and_background(posed)), settings.quality,
-           settings.python_plugins, settings.integrator)
+           settings.python_plugins, settings.integrator, posed.camera.eye.tobytes())
     scenery = memo.same_scenery(posed, key)
     if scenery is None:
         memo.advance()
@@ -314,8 +326,7 @@ def srgb_colours(settings: RenderSettings) -> bool:
 
 def scene_colour(color: Any, settings: RenderSettings) -> list[float]:
     """A BSDL colour (light, background) as the renderer's linear value (see srgb_colours)."""
-    return [float(c) for c in (materials.srgb_to_linear(np.asarray(color, dtype=float))
-                               if srgb_colours(settings) else color)]
+    return materials.linear_colour(color, srgb_colours(settings))
 
 
 def background_radiance(posed: PosedScene, settings: RenderSettings) -> list[float]:
@@ -363,7 +374,7 @@ def _scenery(posed: PosedScene, settings: RenderSettings, memo: TranslationMemo 
         if stand_ins:
             group["meshes"].append(None)  # counted, not tessellated
             continue
-        mesh, local = _canonical(shape.node, settings.quality, units)
+        mesh, local = canonical_mesh(shape.node, settings.quality, units)
         if mesh is not None:
             group["meshes"].append((mesh, shape.to_world if local is None else shape.to_world @ local))
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
@@ -491,7 +502,7 @@ def load(desc: dict[str, Any], mi):  # noqa: ANN001, ANN201 - the mitsuba module
         if isinstance(value, dict) and value.get("type") == "render_anim_mesh":
             parts = {part: _load_part(mi, value[part], desc, f"{key}.{part}") for part in ("bsdf", "emitter")
                      if part in value}
-            d[key] = _mesh(mi, key, {**value, **parts})
+            d[key] = mitsuba_mesh(mi, key, {**value, **parts})
         elif isinstance(value, dict) and value.get("type") == "ellipsoids":
             v = dict(value)
             for k in ("centers", "scales", "quaternions"):
@@ -576,7 +587,7 @@ def _load_part(mi, part: dict[str, Any], desc: dict[str, Any], node: str):  # no
         raise RenderError(_load_error(err, desc, node)) from None
 
 
-def _mesh(mi, name: str, spec: dict[str, Any]):  # noqa: ANN001, ANN202
+def mitsuba_mesh(mi, name: str, spec: dict[str, Any]):  # noqa: ANN001, ANN202
     """A mitsuba Mesh of a description's mesh; its "bsdf" and "emitter" are dicts or loaded objects."""
     positions, faces, normals = spec["positions"], spec["faces"], spec["normals"]
     props = mi.Properties()

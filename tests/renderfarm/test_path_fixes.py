@@ -247,3 +247,22 @@ sphere (10, [0,0,-30]) { matte { diffuse [1,1,1]; } }
     assert kinds == ["ellipsoids", "render_anim_mesh"]  # the near, large one stays analytic
     (ellipsoids,) = [v for v in shapes if v["type"] == "ellipsoids"]
     assert np.allclose(ellipsoids["scales"], 10.0)
+
+
+def test_the_scenery_memo_follows_the_eye_where_it_decides_a_spheres_shape(write_scene) -> None:
+    # The camera backs away over static scenery: the sphere turns from ellipsoid to mesh, and the
+    # memo must not hand the first frame's choice to the second (a re-render must equal the run).
+    path = write_scene("""using 3D;
+move { action (0, 10) { direction ([0,0,100], "id", 0, 1, 0); }
+  camera { perspective { eye [0, 0, 5]; lookat [0, 0, 0]; up [0, 1, 0]; fov 30; resolution (16, 16); } } }
+pointLight (1, [1,1,1]) { position [0, 0, 100]; }
+sphere (1, [0,0,0]) { matte { diffuse [1,1,1]; } }
+""")
+    scene = bsdl.parse(path)
+    kinds = lambda desc: sorted(v["type"] for v in desc.values()  # noqa: E731
+                                if isinstance(v, dict) and v.get("type") in ("ellipsoids", "render_anim_mesh"))
+    memo, cache = tr.TranslationMemo(), {}
+    near = tr.translate(pose(scene, 0.0, cache=cache), RenderSettings(), memo)
+    far = tr.translate(pose(scene, 10.0, cache=cache), RenderSettings(), memo)
+    assert kinds(near) == ["ellipsoids"]
+    assert kinds(far) == kinds(tr.translate(pose(scene, 10.0), RenderSettings())) == ["render_anim_mesh"]

@@ -19,6 +19,7 @@ from bsdl.info import summarize
 from bsdl.pose import pose
 from renderfarm.frame import whitted
 from renderfarm.frame.render import render_posed
+from renderfarm.io.tonemap import to_display8
 from renderfarm.scene.booga import booga_scene
 from renderfarm.scene.translate import RenderSettings
 
@@ -80,9 +81,9 @@ def _scene_text(path: Path, tmp_path: Path) -> Path:
 
 
 def booga_bytes(image: np.ndarray) -> np.ndarray:
-    """The original's output conversion (booga-shading.md §9): clamp, trunc(f32(255 c) + 0.5)."""
-    c = np.clip(image[..., :3], 0.0, 1.0).astype(np.float32)
-    return np.floor((c * np.float32(255.0)).astype(np.float64) + 0.5).astype(np.int64)
+    """The original's output conversion (booga-shading.md §9: clamp, trunc(f32(255 c) + 0.5)), as
+    the booga view makes it."""
+    return to_display8(image[..., :3], "booga").astype(np.int64)
 
 
 @pytest.mark.integration
