@@ -18,7 +18,7 @@ from bsdl import nodes as n
 from bsdl.errors import Loc
 from bsdl.pose import PosedMaterial
 from materials import plugins
-from materials.images import read_netpbm
+from materials.images import decode_with_pillow
 
 LOC = Loc("test.bsdl3", 1, 1)
 ROOT = Path(__file__).resolve().parents[2]
@@ -259,9 +259,9 @@ def test_shader_falls_back_to_grey_with_a_reason():
 
 def test_netpbm_reader_skips_comments():
     data = b"P6\n# CREATOR: XV\n2 1\n# another\n255\n" + bytes([255, 0, 0, 0, 128, 255])
-    assert np.allclose(read_netpbm(data), [[[1, 0, 0], [0, 128 / 255, 1]]])
-    assert np.allclose(read_netpbm(b"P3 1 1 # c\n 4 4 2 0"), [[[1, 0.5, 0]]])
-    assert np.allclose(read_netpbm(b"P5 2 1 255\n" + bytes([0, 51])), [[[0] * 3, [0.2] * 3]])
+    assert np.allclose(decode_with_pillow(data), [[[1, 0, 0], [0, 128 / 255, 1]]])
+    assert np.allclose(decode_with_pillow(b"P3 1 1 # c\n 4 4 2 0"), [[[1, 0.5, 0]]])
+    assert np.allclose(decode_with_pillow(b"P5 2 1 255\n" + bytes([0, 51])), [[[0] * 3, [0.2] * 3]])
 
 
 def test_polygonmapper_projects_the_image_in_owner_space(mi, tmp_path):
