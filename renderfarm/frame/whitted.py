@@ -24,7 +24,7 @@ any batch of rays, recursing with BOOGA's depth limit.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -32,48 +32,14 @@ import numpy as np
 from renderfarm.errors import RenderError
 from renderfarm.scene import booga as B
 
+from .lanes import Affine, Hits, Rays, take, upload
+
 EPSILON = 1e-5  # BOOGA's EPSILON: tolerances of normals, refraction and the shadow test
 CHECKER_BORDER = float(np.float32(0.002))  # α of §7.5, a float constant widened
 MIN_WEIGHT = 0.05  # a whitted ray is not spawned below this weight (§8)
 MAX_SPAWN_DEPTH = 4  # nor from a ray deeper than this: camera rays are depth 1
 MAX_CHECKER_NESTING = 16
 MAX_CONTINUATIONS = 8  # casts past sphere polyhedra a ray may need
-
-
-def _take(dr, values: Any, index: Any) -> Any:  # noqa: ANN001 - drjit
-    """values[index] of a 3-vector array (drjit gathers only from flat arrays)."""
-    return type(values)(*(dr.gather(type(c), c, index) for c in (values.x, values.y, values.z)))
-
-
-def _upload(kind: Any, values: np.ndarray | None) -> Any:
-    """A table as a flat device array of `kind`; an empty scene's tables hold one zero, since a
-    gather needs a source even where every lane is masked off."""
-    if values is None or not values.size:
-        return kind(np.zeros(1, dtype=bool if kind.__name__ == "Bool" else np.float64))
-    return kind(np.ascontiguousarray(values).ravel())
-
-
-class _Affine:
-    """A 3 x 4 matrix per lane, gathered from a flat table of 12 doubles per entry: applied to
-    points (with the translation), to vectors (without) and, transposed, to normals."""
-
-    def __init__(self, dr, m, table: Any, index: Any, active: Any = True) -> None:  # noqa: ANN001 - drjit
-        self.m = m
-        self.rows = [dr.gather(m.Float64, table, index * 12 + k, active) for k in range(12)]
-
-    def point(self, p: Any) -> Any:
-        r = self.rows
-        return self.m.Array3f64(*(r[4 * i] * p.x + r[4 * i + 1] * p.y + r[4 * i + 2] * p.z + r[4 * i + 3]
-                                  for i in range(3)))
-
-    def vector(self, v: Any) -> Any:
-        r = self.rows
-        return self.m.Array3f64(*(r[4 * i] * v.x + r[4 * i + 1] * v.y + r[4 * i + 2] * v.z for i in range(3)))
-
-    def transposed(self, n: Any) -> Any:
-        """M^T n of the linear part: a normal from the local space of a world-to-local map."""
-        r = self.rows
-        return self.m.Array3f64(*(r[c] * n.x + r[4 + c] * n.y + r[8 + c] * n.z for c in range(3)))
 
 
 def _module(mi):  # noqa: ANN001, ANN202 - the drjit array namespace of the active variant
@@ -99,19 +65,19 @@ class Geometry:
         self.scene = scene
         self.mitsuba = B.load_geometry(scene, mi)
         mesh = scene.mesh
-        self.face_prim = _upload(m.UInt, scene.mesh_prim)
-        self.mesh_faces = _upload(m.UInt, None if mesh is None else mesh.faces)
-        self.mesh_positions = _upload(m.Float, None if mesh is None else mesh.positions)
-        self.mesh_normals = None if mesh is None or mesh.normals is None else _upload(m.Float, mesh.normals)
+        self.face_prim = upload(m.UInt, scene.mesh_prim)
+        self.mesh_faces = upload(m.UInt, None if mesh is None else mesh.faces)
+        self.mesh_positions = upload(m.Float, None if mesh is None else mesh.positions)
+        self.mesh_normals = None if mesh is None or mesh.normals is None else upload(m.Float, mesh.normals)
         # Which primitive and texture kinds the frame has: code for the others is left out of its
         # kernels (a frame has the kernels of its scene, so they are still compiled once).
         self.prim_kinds = {int(k) for k in np.unique(scene.prim_kind)}
         self.texture_kinds = {int(k) for k in np.unique(scene.textures["kind"])}
-        self.prim_kind = _upload(m.UInt, scene.prim_kind)
-        self.prim_texture = _upload(m.UInt, scene.prim_texture)
-        self.prim_to_local = _upload(m.Float64, scene.prim_to_local)
-        self.prim_params = _upload(m.Float64, scene.prim_params)
-        self.prim_normalise = _upload(m.Bool, scene.prim_normalise)
+        self.prim_kind = upload(m.UInt, scene.prim_kind)
+        self.prim_texture = upload(m.UInt, scene.prim_texture)
+        self.prim_to_local = upload(m.Float64, scene.prim_to_local)
+        self.prim_params = upload(m.Float64, scene.prim_params)
+        self.prim_normalise = upload(m.Bool, scene.prim_normalise)
         t = scene.textures
         self.tex_kind = m.UInt(t["kind"])
         self.tex_ambient = m.Float(t["ambient"].ravel())
@@ -122,6 +88,9 @@ class Geometry:
         self.tex_to_texture = m.Float64(t["to_texture"].ravel())
         self.tex_extra = m.Float64(t["extra"].ravel())
         self.texels = m.Float(t["texels"])
+        self.programs = scene.programs  # BSL programs (materials.bsl.Compiled), by shader record
+        self.shader_records = m.Float64(t["shaders"].ravel())
+        self.shader_images: dict[int, Any] = {}  # id(image) -> its texels on the device
         # A checker in world coordinates: BOOGA's hit points on its cell planes come out exact
         # there (no matrix to round through), as ours do after snapping.
         self.tex_untransformed = m.Bool(np.all(t["to_texture"] == np.eye(4)[:3], axis=(1, 2)))
@@ -177,17 +146,6 @@ class GeometryMemo:
         return self._geometry
 
 
-@dataclass(slots=True)
-class Rays:
-    """A batch of rays of one recursion level: origins (also the incidence position E of their
-    hits), unit directions and BOOGA's ray weight (the product of the kr / kt above, for its 0.05
-    limit)."""
-
-    origin: Any  # Array3f64
-    direction: Any  # Array3f64
-    weight: Any  # Float
-
-
 class _Frame:
     """One render over a frame's geometry (a batch of camera rays and everything they spawn)."""
 
@@ -214,13 +172,13 @@ class _Frame:
         if dr.width(index) == 0:
             return hit, colour
         prim = dr.gather(m.UInt, prim, index)
-        oh, dh = _take(dr, o, index), _take(dr, d, index)
+        oh, dh = take(dr, o, index), take(dr, d, index)
         flat_n, smooth_n = self.mesh_normals(dr.gather(m.UInt, face, index), dr.gather(m.Float, u, index),
                                              dr.gather(m.Float, v, index))
         hit_point, normal = self.surface(prim, oh, dh, dr.gather(m.Float64, t, index), flat_n, smooth_n)
-        h = Hits(hit_point, normal, oh, dh, dr.gather(m.Float, rays.weight, index))
+        h = Hits(hit_point, normal, oh, dh, dr.gather(m.Float, rays.weight, index), prim)
         if dr.width(incoming) > 1:
-            incoming = _take(dr, incoming, index)  # one start colour per ray (a mapper's mirror)
+            incoming = take(dr, incoming, index)  # one start colour per ray (a mapper's mirror)
         shaded = self.shade(h, dr.gather(m.UInt, geo.prim_texture, prim), depth, incoming)
         dr.scatter(colour, shaded, index)
         if depth == 1:
@@ -286,7 +244,7 @@ class _Frame:
         """(t, found) of the nearest intersection beyond `start` of each ray with its primitive's
         true sphere, in float64 in the sphere's own coordinates (an ellipsoid in the world's)."""
         dr, m, geo = self.dr, self.m, self.geo
-        to_local = _Affine(dr, m, geo.prim_to_local, prim, active)
+        to_local = Affine(dr, m, geo.prim_to_local, prim, active)
         centre = m.Array3f64(*(dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + k, active) for k in range(3)))
         radius = dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + 3, active)
         ol, dl = to_local.point(o) - centre, to_local.vector(d)
@@ -308,7 +266,7 @@ class _Frame:
     def surface(self, prim: Any, o: Any, d: Any, t: Any, flat_n: Any, smooth_n: Any) -> tuple[Any, Any]:
         """The hit point (planes: intersected again in float64) and BOOGA's normal there."""
         dr, m, geo = self.dr, self.m, self.geo
-        to_local = _Affine(dr, m, geo.prim_to_local, prim)
+        to_local = Affine(dr, m, geo.prim_to_local, prim)
         param = [dr.gather(m.Float64, geo.prim_params, prim * B.PARAMS + k) for k in range(B.PARAMS)]
         vec = [m.Array3f64(param[k], param[k + 1], param[k + 2]) for k in range(0, B.PARAMS, 3)]
         kind = dr.gather(m.UInt, geo.prim_kind, prim)
@@ -354,8 +312,8 @@ class _Frame:
             checker = kind == B.CHECKER
             if not dr.any(checker):
                 return hit, node, steps, on_plane
-            ph = _take(dr, p, hit)
-            tcs = _Affine(dr, m, geo.tex_to_texture, node).point(ph)
+            ph = take(dr, p, hit)
+            tcs = Affine(dr, m, geo.tex_to_texture, node).point(ph)
             a = [tcs.x, tcs.y, tcs.z]
             cells, border = m.UInt(0), m.Float64(0.0)
             found = m.Bool(False)
@@ -405,7 +363,7 @@ class _Frame:
         for count, src, second, factor in reversed(steps):
             parent = dr.zeros(m.Array3f, count)
             dr.scatter(parent, colour * factor, src, ~second)  # first slots: one per parent
-            chosen = _take(dr, parent, src)
+            chosen = take(dr, parent, src)
             dr.scatter(parent, chosen + colour * factor, src, second)  # then the other cell's
             colour = parent
         return colour
@@ -417,8 +375,8 @@ class _Frame:
         rec_hit, node, steps, on_plane = self.leaves(root, h.p)
         if depth == 1:
             self.on_cell_plane = on_plane
-        p, nrm = _take(dr, h.p, rec_hit), _take(dr, h.n, rec_hit)
-        e, d = _take(dr, h.e, rec_hit), _take(dr, h.d, rec_hit)
+        p, nrm = take(dr, h.p, rec_hit), take(dr, h.n, rec_hit)
+        e, d = take(dr, h.e, rec_hit), take(dr, h.d, rec_hit)
         kind = dr.gather(m.UInt, geo.tex_kind, node)
         ka = dr.gather(m.Array3f, geo.tex_ambient, node)
         kd = dr.gather(m.Array3f, geo.tex_diffuse, node)
@@ -447,7 +405,7 @@ class _Frame:
                     shadowed_specular += dr.select(visible, lobe, 0.0)
         ambient = ka * geo.ambient
         if dr.width(incoming) > 1:
-            incoming = _take(dr, incoming, rec_hit)
+            incoming = take(dr, incoming, rec_hit)
         weight = dr.gather(m.Float, h.weight, rec_hit)
         (hit_t, c_t), (hit_r, c_r) = self.secondary(whitted, depth, p, nrm, d, kr, kt, eta, weight)
         # §7.4 in its order: ambient, the refraction, the reflection (each only if it hit
@@ -464,6 +422,10 @@ class _Frame:
         if B.MAPPER in kinds and dr.any(mapper):
             colour = dr.select(mapper, self.mapped(node, p, nrm, d, ambient, shadowed, shadowed_specular, kr, depth,
                                                    mapper), colour)
+        if B.SHADER in kinds:
+            from .whitted_shaders import shade_programs
+
+            colour = shade_programs(self, h, rec_hit, node, kind == B.SHADER, colour, incoming, depth)
         return self.blend(colour, steps)
 
     def mapped(self, node: Any, p: Any, nrm: Any, d: Any, ambient: Any, shadowed: Any, shadowed_specular: Any,
@@ -477,11 +439,11 @@ class _Frame:
         if depth > MAX_SPAWN_DEPTH or not dr.any(reflect):
             return colour
         index = dr.compress(reflect)
-        dh, nh = _take(dr, d, index), _take(dr, nrm, index)
+        dh, nh = take(dr, d, index), take(dr, nrm, index)
         # D - 2 (D.N) N; no weight limit for these rays, their weight starts at 1 again.
-        rays = Rays(_take(dr, p, index), dr.normalize(dh - 2.0 * dr.dot(dh, nh) * nh),
+        rays = Rays(take(dr, p, index), dr.normalize(dh - 2.0 * dr.dot(dh, nh) * nh),
                     dr.full(m.Float, 1.0, dr.width(index)))
-        start = _take(dr, colour, index)
+        start = take(dr, colour, index)
         hit, seen = self.trace(rays, depth + 1, start)
         mirrored = dr.zeros(m.Array3f, dr.width(kr))
         dr.scatter(mirrored, dr.select(hit, seen, start), index)
@@ -492,7 +454,7 @@ class _Frame:
         """The mapper's filtered texel at P (§7.7 steps 1-4, its top-row quirk included)."""
         dr, m, geo = self.dr, self.m, self.geo
         x = [dr.gather(m.Float64, geo.tex_extra, node * B.EXTRA + k) for k in range(B.EXTRA)]
-        po = _Affine(dr, m, geo.tex_to_texture, node).point(p)
+        po = Affine(dr, m, geo.tex_to_texture, node).point(p)
         no = m.Array3f64(*(x[12 + c] * nrm.x + x[15 + c] * nrm.y + x[18 + c] * nrm.z for c in range(3)))  # W^T N
         no = dr.select(x[21] != 0.0, no, dr.normalize(no))
         n0 = dr.select(x[8] != 0.0, m.Array3f64(x[5], x[6], x[7]), no)
@@ -580,7 +542,7 @@ class _Frame:
         slot = dr.compress(dr.select(second, dr.gather(m.Bool, reflect, src), dr.gather(m.Bool, refract, src)))
         src, second = slot >> 1, (slot & 1) == 1
         k_of = dr.select(second, dr.gather(m.Float, kr, src), dr.gather(m.Float, kt, src))
-        rays = Rays(_take(dr, p, src), dr.select(second, _take(dr, reflected, src), _take(dr, refracted, src)),
+        rays = Rays(take(dr, p, src), dr.select(second, take(dr, reflected, src), take(dr, refracted, src)),
                     dr.gather(m.Float, weight, src) * k_of)
         hits, colours = self.trace(rays, depth + 1, m.Array3f(0.0))  # a whitted ray starts from black
         out = []
@@ -590,18 +552,6 @@ class _Frame:
             dr.scatter(colour, colours, src, which)
             out.append((hit, colour))
         return out[0], out[1]
-
-
-@dataclass(slots=True)
-class Hits:
-    """The hit records of one level (§4): position, normal, incidence position and direction, and
-    the BOOGA weight of the ray that made each."""
-
-    p: Any
-    n: Any
-    e: Any
-    d: Any
-    weight: Any
 
 
 def _sphere_normal(dr, m, p: Any, vec: list, param: list) -> Any:  # noqa: ANN001 - drjit, its namespace

@@ -26,7 +26,6 @@ from bsdl import nodes as n
 from bsdl.errors import Loc
 from bsdl.pose import PosedScene
 from materials.images import load_rgb
-from materials.mapping import FALLBACK_GREY
 from renderfarm.errors import RenderError
 
 from .geometry import MeshData, merge, tessellate, text_layout
@@ -53,11 +52,18 @@ WHITTED = 4
 CHECKER = 5
 LIGHT = 6  # a point light's sphere: white, unlit (§7.9)
 MAPPER = 7  # polygonmapper with a readable image (§7.7)
+SHADER = 8  # a BSL program (bsl-reference.md); children[0]: the textures before it, its incoming colour
 # A mapper's own parameters (TextureTable.extra): xratio, yratio, beta (radians), displacement x, y,
 # the `normal` parameter (x, y, z) and whether it was given, the image's offset, width and height in
 # TextureTable.texels, the owner's linear world matrix (9, row-major: n_ocs = W^T N) and whether the
 # owner has no transform at all.
 EXTRA = 22
+# A shader's record (TextureTable.shaders, float64): the owner's world-to-object and object-to-world
+# maps, the object-to-texture and texture-to-object maps (3 x 4 each), the owner's bounding-box
+# centre in its own coordinates, whether the owner and the texture have transforms, the program's
+# index in TextureTable.programs.
+SHADER_MAPS, SHADER_CENTRE, SHADER_FLAGS, SHADER_PROGRAM = 0, 48, 51, 53
+SHADER_RECORD = 54
 
 # Curved primitives are tessellated this much finer than the path tracer's default, so that the
 # flat facets stay well under a tenth of a pixel from the true surface at the oracle's sizes
@@ -80,6 +86,9 @@ class TextureTable:
     to_texture: list[np.ndarray] = field(default_factory=list)  # checker: world -> texture space; mapper: -> owner's
     extra: list[np.ndarray] = field(default_factory=list)  # mapper: EXTRA values
     texels: list[np.ndarray] = field(default_factory=list)  # mapper images, bottom row first, flattened RGB
+    shaders: dict[int, np.ndarray] = field(default_factory=dict)  # node -> its SHADER_RECORD values
+    programs: list = field(default_factory=list)  # the compiled BSL programs (materials.bsl.Compiled)
+    centres: dict[tuple, np.ndarray] = field(default_factory=dict)  # owner key -> bounding-box centre (world)
     _memo: dict = field(default_factory=dict)
 
     def add(self, kind: int, *, ambient=(0.0, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0),  # noqa: ANN001
@@ -106,7 +115,14 @@ class TextureTable:
                 "children": np.array(self.children, dtype=np.uint32),
                 "to_texture": np.array(self.to_texture, dtype=np.float64),
                 "extra": np.array(self.extra, dtype=np.float64),
-                "texels": (np.concatenate(self.texels) if self.texels else np.zeros(3)).astype(np.float32)}
+                "texels": (np.concatenate(self.texels) if self.texels else np.zeros(3)).astype(np.float32),
+                "shaders": self._shader_records()}
+
+    def _shader_records(self) -> np.ndarray:
+        records = np.zeros((len(self.kind) if self.shaders else 1, SHADER_RECORD))
+        for node, record in self.shaders.items():
+            records[node] = record
+        return records
 
 
 # The node every untextured path resolves to, and the light spheres' node.
@@ -125,16 +141,17 @@ def _texture_node(table: TextureTable, items: tuple[n.Material, ...], to_owner: 
     """The node of the texture that decides the colour of `items` (each overwrites the colour, so
     the last one that is not a pass-through wins, §5), checkers resolved recursively; `to_owner`
     is the texture-to-owner matrix of the textures' container."""
-    for m in reversed(items):
+    for i in range(len(items) - 1, -1, -1):
+        m = items[i]
         if isinstance(m, n.TextureList):
             node = _texture_node(table, m.items, to_owner @ np.array(m.transform, dtype=float).reshape(4, 4),
                                  owner_to_world)
             if node != PASS_NODE:
                 return node
         elif isinstance(m, n.Shader):
-            # Until shader programs run (renderfarm.frame.whitted has the interface they need), the
-            # path tracer's fallback: a mid-grey matte, with its warning (translate.fallback_warnings).
-            return _shader_fallback(table)
+            node = _shader(table, m, items[:i], to_owner, owner_to_world)
+            if node != PASS_NODE:
+                return node
         elif isinstance(m, n.PolygonMapper):
             node = _mapper(table, m, owner_to_world)
             if node != PASS_NODE:
@@ -172,10 +189,56 @@ def _mapper(table: TextureTable, m: n.PolygonMapper, owner_to_world: np.ndarray)
     return node
 
 
-def _shader_fallback(table: TextureTable) -> int:
-    if "shader" not in table._memo:
-        table._memo["shader"] = table.add(MATTE, diffuse=FALLBACK_GREY)
-    return table._memo["shader"]
+def _shader(table: TextureTable, m: n.Shader, before: tuple[n.Material, ...], to_owner: np.ndarray,
+            owner_to_world: np.ndarray) -> int:
+    """A shader program's node (PASS_NODE where its file is missing: bsl-reference §10's
+    recommendation, report and skip; the builder has warned). The textures before it on the same
+    object give its incoming colour, where it reads one."""
+    if not m.program_path:
+        return PASS_NODE
+    texture_to_owner = to_owner @ np.array(m.transform, dtype=float).reshape(4, 4)
+    key = ("shader", id(m), texture_to_owner.tobytes(), owner_to_world.tobytes(), tuple(map(id, before)))
+    if key in table._memo:
+        return table._memo[key]
+    program = load_shader(m)
+    incoming = _texture_node(table, before, to_owner, owner_to_world) if program.reads_col and before else PASS_NODE
+    record = np.zeros(SHADER_RECORD)
+    world_to_owner, owner_to_texture = np.linalg.inv(owner_to_world), np.linalg.inv(texture_to_owner)
+    for k, matrix in enumerate((world_to_owner, owner_to_world, owner_to_texture, texture_to_owner)):
+        record[SHADER_MAPS + 12 * k:SHADER_MAPS + 12 * (k + 1)] = matrix[:3].ravel()
+    centre = table.centres.get(_owner_key(owner_to_world))
+    if centre is not None:
+        record[SHADER_CENTRE:SHADER_CENTRE + 3] = (world_to_owner @ np.append(centre, 1.0))[:3]
+    record[SHADER_FLAGS] = float(not np.array_equal(owner_to_world, np.eye(4)))
+    record[SHADER_FLAGS + 1] = float(not np.array_equal(texture_to_owner, np.eye(4)))
+    index = next((i for i, known in enumerate(table.programs) if known is program), None)
+    if index is None:
+        index = len(table.programs)
+        table.programs.append(program)
+    record[SHADER_PROGRAM] = index
+    node = table.add(SHADER, children=(incoming, 0))
+    table.shaders[node] = record
+    table._memo[key] = node
+    return node
+
+
+def load_shader(m: n.Shader) -> Any:
+    """The compiled program of a shader texture (materials.bsl.Compiled), its nested programs and
+    images looked up beside it, then in the working directory; a program that cannot be compiled
+    is a RenderError with the .bsl position and the scene line that uses it."""
+    from materials import bsl
+
+    try:
+        return bsl.load_program(m.program_path, m.arguments, used_at=m.loc,
+                                search=(os.path.dirname(m.program_path), os.getcwd()))
+    except bsl.BSLError as err:
+        raise RenderError(err.format()) from None
+    except OSError as err:
+        raise RenderError(f"{m.loc}: cannot read the shader program {m.program}: {err}") from None
+
+
+def _owner_key(owner_to_world: np.ndarray) -> bytes:
+    return owner_to_world.tobytes()
 
 
 def _leaf(table: TextureTable, m: n.Material, to_owner: np.ndarray, owner_to_world: np.ndarray) -> int:
@@ -282,6 +345,7 @@ class BoogaScene:
     prim_params: np.ndarray  # (P, PARAMS) float64, per kind (see _params)
     prim_normalise: np.ndarray  # (P,) bool: False where no transform is on the path (§4)
     textures: dict[str, np.ndarray]
+    programs: list = field(default_factory=list)  # the shaders' compiled programs, by SHADER_PROGRAM
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -449,9 +513,29 @@ def texture_table(posed: PosedScene) -> tuple[TextureTable, list[int]]:
     """The texture nodes of a frame and each shape's root node (its images read): what of a
     frame can fail without building its geometry (the job checks the first frame with it)."""
     textures = _new_textures()
+    # getuv's centre (bsl-reference §9.6): the bounding box of everything a texture's owner holds.
+    boxes: dict[bytes, list] = {}
+    for shape in posed.shapes:
+        if shape.material is not None and any(isinstance(m, n.Shader) for m in _all_materials(shape.material.materials)):
+            boxes.setdefault(_owner_key(shape.material.owner_to_world), []).append(shape.bbox)
+    for key, found in boxes.items():
+        low = np.min([b[0] for b in found], axis=0)
+        high = np.max([b[1] for b in found], axis=0)
+        textures.centres[key] = (low + high) / 2.0
     roots = [PASS_NODE if (pm := shape.material) is None
              else _texture_node(textures, pm.materials, np.eye(4), pm.owner_to_world) for shape in posed.shapes]
     return textures, roots
+
+
+def _all_materials(items: tuple[n.Material, ...]) -> list[n.Material]:
+    out: list[n.Material] = []
+    for m in items:
+        out.append(m)
+        if isinstance(m, n.TextureList):
+            out.extend(_all_materials(m.items))
+        elif isinstance(m, n.Checker):
+            out.extend(_all_materials(tuple(x for x in (m.even, m.odd) if x is not None)))
+    return out
 
 
 def booga_scene(posed: PosedScene, settings: RenderSettings) -> BoogaScene:
@@ -473,7 +557,7 @@ def booga_scene(posed: PosedScene, settings: RenderSettings) -> BoogaScene:
         np.array(prims.kinds, dtype=np.uint32), np.array(prims.roots, dtype=np.uint32),
         np.array(prims.to_local, dtype=np.float64).reshape(count, 12),
         np.array(prims.params, dtype=np.float64).reshape(count, PARAMS),
-        np.array(prims.normalise, dtype=bool), textures.arrays())
+        np.array(prims.normalise, dtype=bool), textures.arrays(), textures.programs)
 
 
 def load_geometry(scene: BoogaScene, mi) -> Any:  # noqa: ANN001

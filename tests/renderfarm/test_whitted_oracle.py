@@ -93,8 +93,6 @@ def test_whitted_reproduces_the_originals_picture(mi, png: Path, tmp_path: Path)
     if not path.exists():
         pytest.skip(f"no scene {path.relative_to(SHARED)} for {png.name}")
     scene = bsdl.parse(_scene_text(path, tmp_path))
-    if "shader" in summarize(scene)["materials"]:
-        pytest.skip("shader programs do not run yet (issue 16)")
     reference = _read_png(mi, png)
     height, width = reference.shape[:2]
     settings = RenderSettings(spp=1, resolution=(width, height), compat="booga", integrator="whitted")
