@@ -197,6 +197,7 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
                   "background": _vec(cam.background), "at": str(cam.loc)}
     lights = []
     animations = []
+    shaders: dict[tuple, dict[str, Any]] = {}
     unsupported: Counter = Counter()
     for node, _ in iter_nodes(scene.objects):
         if isinstance(node, n.Light):
@@ -215,9 +216,11 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
             })
         if isinstance(node, (n.UrlProxy,)):
             unsupported["url proxies (not fetched)"] += 1
-        for m in node.materials:
+        for m in _materials_within(node.materials):
             if isinstance(m, n.Shader):
-                unsupported["shader materials (rendered with a fallback until .bsl programs are supported)"] += 1
+                shaders.setdefault((m.program, m.program_path, _arguments(m.arguments), str(m.loc)), {
+                    "program": m.program, "path": m.program_path, "arguments": list(_arguments(m.arguments)),
+                    "at": str(m.loc)})
     counts = count_objects(scene.objects)
     window = animation_window(scene)
     return {
@@ -232,11 +235,28 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
         "animations": animations,
         "frame_window": None if window is None else [window[0], window[1]],
         "loops": bool(window and window[2]),
+        "shaders": list(shaders.values()),
         "unsupported": dict(unsupported),
         "includes": list(scene.includes),
         "warnings": [{"message": w.message, "file": w.loc.file, "line": w.loc.line, "column": w.loc.column,
                       "category": w.category.__name__} for w in scene.warnings],
     }
+
+
+def _materials_within(items: tuple) -> list:
+    """The materials of a node, those inside texture lists and checkers too."""
+    out = []
+    for m in items:
+        out.append(m)
+        if isinstance(m, n.TextureList):
+            out.extend(_materials_within(m.items))
+        elif isinstance(m, n.Checker):
+            out.extend(_materials_within(tuple(x for x in (m.even, m.odd) if x is not None)))
+    return out
+
+
+def _arguments(values: tuple) -> tuple:
+    return tuple(tuple(v) if isinstance(v, (list, tuple)) else v for v in values)
 
 
 def _json_float(x: float) -> float | str:

@@ -119,11 +119,32 @@ def info(scene: str, as_json: bool, strict: bool, preprocessor: str) -> None:
     parsed = _parse(scene, strict, preprocessor)
     summary = summarize(parsed)
     summary["parse_seconds"] = round(time.perf_counter() - started, 4)
+    _describe_programs(summary)
     if as_json:
         click.echo(json.dumps(summary, indent=2))
         return
     _print_warnings(parsed)
     click.echo(format_summary(summary))
+
+
+def _describe_programs(summary: dict) -> None:
+    """Each shader texture's program: its parameters with the values they get (the scene's
+    arguments by position, else the program's defaults), or why it cannot be loaded."""
+    from materials import bsl
+
+    for entry in summary["shaders"]:
+        if not entry["path"]:
+            entry["error"] = "program file not found: the texture is skipped"
+            continue
+        try:
+            program = bsl.load_program(entry["path"], tuple(entry["arguments"]))
+        except (bsl.BSLError, OSError) as err:
+            entry["error"] = str(err).splitlines()[0]
+            continue
+        entry["name"] = program.name
+        entry["parameters"] = [{"name": k, "value": list(v) if isinstance(v, tuple) else v}
+                               for k, v in program.params.items()]
+        entry["lit"], entry["traces"] = program.lit, program.traces
 
 
 def format_summary(s: dict) -> str:
@@ -167,11 +188,27 @@ def format_summary(s: dict) -> str:
     else:
         loop = ", one cycle of a looping animation" if s["loops"] else ""
         out.append(f"frames      animation spans [{window[0]:g}, {window[1]:g}){loop}")
+    for i, sh in enumerate(s.get("shaders", [])):
+        label = "shaders" if i == 0 else ""
+        if "error" in sh:
+            out.append(f"{label:<12}{sh['program']} at {sh['at']}: {sh['error']}")
+            continue
+        params = ", ".join(f"{p['name']} = {_shown(p['value'])}" for p in sh["parameters"])
+        traits = ", ".join(t for t, on in (("lit", sh["lit"]), ("traces rays", sh["traces"])) if on) or "unlit"
+        out.append(f"{label:<12}{sh['program']}: {sh['name']}({params}), {traits}  ({sh['at']})")
     for what, count in s["unsupported"].items():
         out.append(f"note        {count} x {what}")
     if s["warnings"]:
         out.append(f"warnings    {len(s['warnings'])} (printed above)")
     return "\n".join(out)
+
+
+def _shown(value: object) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, list):
+        return "[" + ",".join(f"{x:g}" for x in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 @main.command(name="pose")

@@ -29,7 +29,7 @@ from bsdl.errors import BSDLWarning, Loc
 
 from . import tree as t
 from .builtins import BUILTINS
-from .context import CONTEXT_KINDS, context_reader, context_writer
+from .context import CONTEXT_KINDS, STORED_BY, context_reader, context_writer
 from .errors import BSLError, BSLLimitError, BSLNameError, BSLTypeError, used_by
 from .expr import _NOT_CONST, E, Known, State, _const
 from .values import EPSILON, REAL, STRING, VECTOR, Ops, is_const, numeric_string, to_string, type_name
@@ -114,6 +114,7 @@ class Compiled:
     """A program compiled for one set of arguments: `run` it over a batch of points."""
 
     file: str
+    name: str  # the name after `surface`
     params: dict[str, Any]  # the parameters' bound values (constants) by name
     warnings: list[BSDLWarning]
     lit: bool  # calls a lighting built-in (diffuse, specular, ...), itself or in a nested program
@@ -133,8 +134,16 @@ class Compiled:
         for slot, value, _kind in self.param_slots:
             vars[slot] = value
         st = State(ops, host, vars, True)
-        self.body(st)
-        return m.Array3f(ops.arr_vec(st.vars["Col"]))
+        try:
+            self.body(st)
+        except RecursionError:  # the closures nest as deeply as the program's tree
+            raise BSLLimitError("the program nests too deeply to run (a very long chain of operators or nested "
+                                "statements)", Loc(self.file, 1, 1)) from None
+        colour = m.Array3f(ops.arr_vec(st.vars["Col"]))
+        dr, width = ops.dr, ops.dr.width(wpos)
+        if dr.width(colour) != width:  # a constant colour (a folded program): still one lane per point
+            colour = dr.select(dr.full(m.Bool, True, width), colour, colour)
+        return colour
 
 
 class Compiler:
@@ -408,11 +417,12 @@ class Compiler:
         if nested.reads_col and not self.col_assigned:
             self.reads_col = True
         self.col_assigned |= nested.col_assigned
-        for key in ("Col", "WPos", "WNorm", "Eye", "Illum", "LDir", "LDist"):
+        for key in ("Col", "WPos", "WNorm", "Eye", "RDir", "Illum", "LDir", "LDist"):  # RDir: through Eye
             known[key] = Known(CONTEXT_KINDS[key])
-        for key in list(known):
-            if isinstance(key, Slot):
-                known[key] = Known(known[key].kind)  # the nested program may assign the caller's variables
+        assigned = _assigned_names(nested_tree)
+        for key in list(known):  # the caller's variables the nested program may assign are no longer known
+            if isinstance(key, Slot) and (assigned is None or key.name in assigned):
+                known[key] = Known(known[key].kind)
         consts = list(bound)
 
         def run(st: State) -> None:
@@ -523,7 +533,8 @@ class Compiler:
             self.col_assigned = True
         if self.parse_time:
             return _const(REAL, 1.0)
-        known[name] = Known(kind)
+        for stored in STORED_BY.get(name, (name,)):  # not `name` itself for OPos, TPos, ... (no vars entry)
+            known[stored] = Known(CONTEXT_KINDS[stored])
         writer = context_writer(name)
         fn = value.fn
         return E(REAL, _NOT_CONST, lambda st: (writer(st, fn(st)), 1.0)[1])
@@ -581,7 +592,7 @@ class Compiler:
                          "incompatible", at)
 
     def _string_op(self, op: str, a: E, b: E, at: t.At) -> E:
-        if not b.is_const:
+        if not (a.is_const and b.is_const):  # a string variable a nested program may have assigned, too
             raise self.error(BSLTypeError, f"'{op}' of a string and a value that differs from point to point", at)
         if op == "+":
             return _const(STRING, a.const + to_string(b.const, b.kind))
@@ -597,6 +608,8 @@ class Compiler:
         if x.kind == REAL:
             return x
         if x.kind == STRING:
+            if not x.is_const:  # a string variable a nested program may have assigned
+                raise self.error(BSLTypeError, f"a string that is not known at load time ({what})", at)
             value = numeric_string(x.const)
             if value is None:
                 raise self.error(BSLTypeError, f"can't convert string '{x.const}' to Real ({what})", at)
@@ -650,6 +663,29 @@ class Compiler:
             self._names_only(value, scope)
 
 
+def _assigned_names(tree: t.ProgramTree) -> set[str] | None:
+    """The names a program assigns anywhere (`=`, `+=`, `++`, setx/setz), or None where it runs other
+    programs (they may assign anything). A shader() call forgets only these of the caller's constants: a
+    string parameter must stay a constant for a second shader(s, ...) (strings are always constants)."""
+    names: set[str] = set()
+    todo: list[Any] = [tree.body, *tree.params]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, t.ShaderCall):
+            return None
+        if isinstance(node, t.Assign):
+            names.add(node.name)
+        elif isinstance(node, t.Call) and node.name in ("setx", "sety", "setz") and node.args \
+                and isinstance(node.args[0], t.Name):
+            names.add(node.args[0].name)
+        for value in (getattr(node, f) for f in getattr(node, "__dataclass_fields__", ())):
+            if isinstance(value, t.Node):
+                todo.append(value)
+            elif isinstance(value, tuple):
+                todo.extend(v for v in value if isinstance(v, t.Node))
+    return names
+
+
 def _NOTHING(st: State) -> None:  # noqa: N802 - a statement that does nothing
     return None
 
@@ -692,8 +728,12 @@ def compile_program(tree: t.ProgramTree, arguments: tuple, loader: Loader, image
                     used_at: Loc | None = None) -> Compiled:
     """The program of `tree` with the scene's `arguments` bound to its parameters by position."""
     c = Compiler(tree, loader, image_loader, used_at)
-    body, bound, names = c.program(arguments)
-    return Compiled(tree.file, names, c.warnings, c.lit, c.traces, c.reads_col or not c.col_assigned, body, bound,
+    try:
+        body, bound, names = c.program(arguments)
+    except RecursionError:  # compilation recurses over the tree: a very long chain of operators or statements
+        raise BSLLimitError("the program nests too deeply to compile (a very long chain of operators or nested "
+                            "statements)", Loc(tree.file, 1, 1), hint=used_by(used_at)) from None
+    return Compiled(tree.file, tree.name, names, c.warnings, c.lit, c.traces, c.reads_col or not c.col_assigned, body, bound,
                     c.images)
 
 

@@ -26,16 +26,20 @@ def shade_programs(frame: Any, h: Hits, rec_hit: Any, node: Any, shader: Any, co
     """`colour` (per leaf record) with the records whose leaf is a shader coloured by their
     programs; `incoming` is each record's start colour (one for all where it has width 1)."""
     dr, m, geo = frame.dr, frame.m, frame.geo
-    if not dr.any(shader):
-        return colour
     records = dr.compress(shader)
-    program_of = dr.gather(m.Float64, geo.shader_records,
-                           dr.gather(m.UInt, node, records) * B.SHADER_RECORD + B.SHADER_PROGRAM)
-    ids = np.asarray(program_of.numpy(), dtype=np.int64)
-    for pid in np.unique(ids):
-        same = ids == pid
-        chosen = records if same.all() else dr.gather(m.UInt, records, m.UInt(np.nonzero(same)[0]))
-        program = geo.programs[int(pid)]
+    if dr.width(records) == 0:
+        return colour
+    if len(geo.programs) == 1:
+        groups = [(0, records)]  # the common case: no need to read the records' programs back
+    else:
+        program_of = dr.gather(m.Float64, geo.shader_records,
+                               dr.gather(m.UInt, node, records) * B.SHADER_RECORD + B.SHADER_PROGRAM)
+        ids = np.asarray(program_of.numpy(), dtype=np.int64)
+        groups = [(int(pid), records if (ids == pid).all() else dr.gather(m.UInt, records,
+                                                                          m.UInt(np.nonzero(ids == pid)[0])))
+                  for pid in np.unique(ids)]
+    for pid, chosen in groups:
+        program = geo.programs[pid]
         hits = h.subset(dr, dr.gather(m.UInt, rec_hit, chosen))
         nodes = dr.gather(m.UInt, node, chosen)
         start = m.Array3f(incoming) + dr.zeros(m.Array3f, dr.width(chosen)) if dr.width(incoming) == 1 \

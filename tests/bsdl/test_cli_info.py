@@ -178,3 +178,22 @@ def test_info_counts_buildings_and_what_they_expanded_into() -> None:
     assert summary["buildings"]["count"] == 19
     assert sum(summary["buildings"]["expanded_into"].values()) == 1290  # 2 of its boxes stand outside
     assert summary["unsupported"] == {}
+
+
+def test_info_lists_the_shader_programs_with_their_parameters(tmp_path: Path) -> None:
+    """Each shader texture's program: its parameters with the scene's arguments (by position) or
+    the program's defaults, whether it lights and traces; a broken program says why, no traceback."""
+    checkers = CORPUS / "shader" / "checkers.bsdl3"
+    if not checkers.exists():
+        pytest.skip(f"no corpus at {CORPUS}")
+    code, out, err = run("info", str(checkers))
+    assert code == 0, err
+    assert 'checker3D(nx = 4, ny = 4, nz = 4, 1sEven = "eroded.bsl", sOdd = "marble.bsl"), lit' in out
+    assert "checker2D(nu = 16, nv = 8, cEven = [0,0.8,0], cOdd = [1,0,0]), lit" in out
+    (tmp_path / "bad.bsl").write_text("surface bad(f = 2) {\n  Col = f;\n}\n")
+    scene = tmp_path / "s.bsdl3"
+    scene.write_text(SPHERES.read_text().replace("using 3D;", "using 3D;\nsphere (1, [0,0,0]) { shader(\"bad.bsl\"); }", 1))
+    code, out, err = run("info", "--json", str(scene))
+    assert code == 0, err
+    entry = json.loads(out)["shaders"][0]
+    assert entry["program"] == "bad.bsl" and "bad.bsl:2:7" in entry["error"] and "Traceback" not in out + err
