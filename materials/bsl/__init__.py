@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from bsdl.errors import Loc
+from bsdl.errors import NOWHERE, Loc
 
 from .compiler import Compiled, Host, Image, compile_program
 from .errors import BSLError, BSLLimitError, BSLNameError, BSLSyntaxError, BSLTypeError
@@ -49,8 +49,14 @@ def load_program(path: str, arguments: Sequence = (), used_at: Loc | None = None
                  search: Sequence[str] = ()) -> Compiled:
     """The program in `path` compiled with the scene's `arguments` (by position, §6.1). Nested
     programs and images are looked up beside the program, then in `search`. Raises BSLError
-    (a syntax error, a type error, ...); recoverable problems are in `.warnings`."""
-    stat = os.stat(path)
+    (a syntax error, a type error, a missing file, ...); recoverable problems are in `.warnings`."""
+    try:
+        stat = os.stat(path)
+        if not os.path.isfile(path):
+            raise IsADirectoryError(path)
+    except OSError as err:  # a BSLError naming the file, as the scene's other problems are reported
+        raise BSLError(f"cannot read shader program {path}: {err.strerror or type(err).__name__}",
+                       used_at or NOWHERE) from None  # at the scene's shader texture, where there is one
     return _load(os.path.abspath(path), stat.st_mtime_ns, stat.st_size, path, _hashable(arguments), used_at,
                  tuple(search))
 

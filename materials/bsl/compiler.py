@@ -178,12 +178,16 @@ class Compiler:
 
     # ------------------------------------------------------------------ the program
 
-    def program(self, arguments: tuple, scope: Scope | None = None,
-                runtime_args: list[E] | None = None) -> tuple[Callable[[State], None], list, dict]:
+    def program(self, arguments: tuple, scope: Scope | None = None, runtime_args: list[E] | None = None,
+                outer_known: dict | None = None) -> tuple[Callable[[State], None], list, dict]:
         """(body, [(slot, initial value, kind)], names -> constant values) for the arguments:
-        scene values for a top-level program (constants), compiled expressions for a nested one."""
+        scene values for a top-level program (constants), compiled expressions for a nested one
+        (`outer_known`: what the caller knows of its variables)."""
         params_scope = Scope(scope)
-        known: dict[Any, Known] = {}
+        # The caller's variables, by type only (the nested program may run anywhere): with an entry here
+        # a branch or loop of the nested program that assigns one merges it (it was dropped as "declared
+        # inside the branch").
+        known: dict[Any, Known] = {k: Known(v.kind) for k, v in (outer_known or {}).items() if isinstance(k, Slot)}
         bound: list[tuple[Slot, Any, str]] = []
         setters: list[Callable[[State], None]] = []
         positional = list(arguments) if runtime_args is None else runtime_args
@@ -408,7 +412,7 @@ class Compiler:
         nested = Compiler(nested_tree, self.loader, self.image_loader, self.used_at, self.depth + 1)
         nested.sites = self.sites
         # Dynamic scoping (§6.7): the nested program resolves names through the caller's scope.
-        body, bound, _names = nested.program((), scope, args[1:])
+        body, bound, _names = nested.program((), scope, args[1:], known)
         # Bring the nested program's findings back: its warnings, what it does with the colour.
         self.warnings.extend(nested.warnings)
         self.images.extend(nested.images)

@@ -12,6 +12,12 @@ from .values import REAL, VECTOR
 CONTEXT_KINDS = {"Col": VECTOR, "WPos": VECTOR, "WNorm": VECTOR, "OPos": VECTOR, "ONorm": VECTOR, "TPos": VECTOR,
                  "TNorm": VECTOR, "Eye": VECTOR, "RDir": VECTOR, "Illum": VECTOR, "LDir": VECTOR, "LDist": REAL}
 
+# The State.vars entries an assignment to a context variable changes (see context_writer): the derived
+# variables are stored through WPos / WNorm, Eye also recomputes RDir, RDir is read-only. Branches and
+# loops merge exactly these (a derived name has no entry of its own).
+STORED_BY = {"OPos": ("WPos",), "TPos": ("WPos",), "TNorm": ("WPos",), "ONorm": ("WNorm",), "Eye": ("Eye", "RDir"),
+             "RDir": ()}
+
 
 def context_reader(name: str) -> Callable[[State], Any]:
     """How a context variable is read: the stored ones directly, the derived ones (§7.2) from

@@ -14,7 +14,7 @@ from pathlib import Path
 from bsdl.errors import Loc
 
 from . import tree as t
-from .errors import BSLSyntaxError
+from .errors import BSLLimitError, BSLSyntaxError
 from .lexer import TERMINAL_NAMES, tokenize
 
 GRAMMAR = Path(__file__).with_name("grammar.lark")
@@ -59,7 +59,11 @@ def parse_program(text: str, file: str) -> t.ProgramTree:
         raise BSLSyntaxError(f"unexpected {found}", loc, expected=expected, source_line=_line(text, loc.line)) from None
     except (UnexpectedEOF, UnexpectedCharacters, UnexpectedInput) as err:  # not raised with our tokens, kept safe
         raise BSLSyntaxError(f"cannot parse the program: {err}", Loc(file, 1, 1)) from None
-    return _Build(file, text).program(lark_tree)
+    try:
+        return _Build(file, text).program(lark_tree)
+    except RecursionError:  # a long chain of operators or statements: the tree walk is recursive
+        raise BSLLimitError("the program's expressions or statements nest too deeply (a very long chain of "
+                            "operators or nested statements)", Loc(file, 1, 1), source_line=_line(text, 1)) from None
 
 
 def _line(text: str, line: int) -> str | None:

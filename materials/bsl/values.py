@@ -43,11 +43,15 @@ def to_string(value: Any, kind: str) -> str:
 
 def numeric_string(text: str) -> float | None:
     """The value of a string that is wholly a C strtod number, else None."""
-    stripped = text.strip()
-    if not stripped or text != text.lstrip() and False:
+    stripped = text.lstrip()  # strtod skips leading blanks; anything after the number makes it not numeric
+    if not stripped or "_" in stripped:  # Python's float() takes "1_0" (digit separators), strtod does not
         return None
     try:
-        return float(stripped) if stripped.lower() not in ("nan", "inf", "-inf", "+inf", "infinity") else float(stripped)
+        return float(stripped)  # also "nan", "inf", "infinity" in any case, as glibc's strtod
+    except ValueError:
+        pass
+    try:
+        return float.fromhex(stripped) if stripped[:2].lower() == "0x" else None  # strtod reads C99 hex floats
     except ValueError:
         return None
 
