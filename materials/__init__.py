@@ -109,8 +109,14 @@ Mapping (BOOGA formulas in reference 10; I = light colour x luminance, A = sum o
                   (1-r) to undo the blend); without reflectivity `specular` does nothing (as BOOGA).
                   Mesh UVs are not used: the translation merges meshes, and the projection of a
                   curved surface is not linear in its vertices.
-    shader        .bsl programs are not supported yet: mid-grey (0.5) diffuse, and
-                  `fallback_reason` says so.
+    shader        .bsl programs (`boogashader`, README "Shader programs in the path tracer"):
+                  a lit program's colour under a white light along the normal, no highlights,
+                  is a `diffuse` albedo; an unlit one is an unlit emitter over black; trace()
+                  makes a `mask` of opacity 1 - t (t from running it with trace black and
+                  white). The object's shader textures run in order from the background (or
+                  the diffuse colour of the texture before them). Always the Python texture
+                  (scalar too). A missing program: mid-grey, and `fallback_reason` says so,
+                  as it reports the programs' warnings.
 
 Differences that materials cannot remove: Mitsuba shadows every light (BOOGA's matte and phong
 have no shadows); the path integrator adds diffuse interreflection (limit it with max_depth).

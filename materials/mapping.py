@@ -276,6 +276,7 @@ def _polygonmapper(m: n.PolygonMapper, to_owner: np.ndarray, ctx: _Context) -> _
 
 
 def _build(items: Sequence[n.Material], to_owner: np.ndarray, ctx: _Context) -> _Built:
+    to_owner_in = to_owner
     found = _effective(items, to_owner)
     if found is None:
         return _Built(_black(), _emission(ctx.background), ("background",))
@@ -299,8 +300,115 @@ def _build(items: Sequence[n.Material], to_owner: np.ndarray, ctx: _Context) -> 
         return _checker(m, to_owner, ctx)
     if isinstance(m, n.PolygonMapper):
         return _polygonmapper(m, to_owner, ctx)
-    # Shader (and any texture without a mapping): visible, and reported by fallback_reason.
+    if isinstance(m, n.Shader) and _readable(m):
+        return _shader_chain(items, to_owner_in, ctx)
+    # A shader whose program is missing (and any texture without a mapping): visible, and
+    # reported by fallback_reason.
     return _Built(_diffuse(_reflectance(FALLBACK_GREY, ctx)), None, ("fallback",))
+
+
+# ------------------------------------------------------------------------------ shader programs
+
+
+def _readable(m: n.Shader) -> bool:
+    return bool(m.program_path) and os.path.isfile(m.program_path)
+
+
+def _placed(items: Sequence[n.Material], to_owner: np.ndarray) -> list[tuple[n.Material, np.ndarray]]:
+    """The textures in the order BOOGA applies them, lists flattened, with their texture-to-owner
+    matrices; no-ops (polygonmappers without an image) left out."""
+    out: list[tuple[n.Material, np.ndarray]] = []
+    for m in items:
+        if isinstance(m, n.TextureList):
+            out.extend(_placed(m.items, to_owner @ _mat4(m.transform)))
+        elif not _is_noop(m):
+            out.append((m, to_owner @ _mat4(m.transform)))
+    return out
+
+
+_LIT_TEXTURES = (n.Matte, n.Phong, n.Whitted, n.PolygonMapper)
+
+
+def _encoded(color: Sequence[float], ctx: _Context) -> list[float]:
+    """A linear colour (the background) as the encoded value programs compute with (ctx.srgb)."""
+    if not ctx.srgb:
+        return [float(c) for c in color]
+    x = np.asarray(color, dtype=float)
+    return [float(c) for c in np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.maximum(x, 0.0) ** (1 / 2.4) - 0.055)]
+
+
+def shader_search(m: n.Shader) -> list[str]:
+    """Where a program's nested programs and images are looked up after its own folder."""
+    return [os.path.dirname(m.program_path or m.loc.file), os.getcwd()]
+
+
+def load_shader_program(m: n.Shader):  # noqa: ANN201 - a materials.bsl.Compiled
+    """The compiled program of a shader texture (cached per process); raises BSLError (a BSDLError
+    naming the .bsl position and the scene line that uses it)."""
+    from .bsl import load_program
+
+    return load_program(m.program_path, m.arguments, used_at=m.loc, search=shader_search(m))
+
+
+def _shader_chain(items: Sequence[n.Material], to_owner: np.ndarray, ctx: _Context) -> _Built:
+    """The trailing run of shader textures: each program's colour is the next one's `Col`, the first
+    gets the colour the texture before them hands on (its diffuse colour, a constant's colour, else
+    the background). Lit (a `diffuse` BSDF of the `boogashader` albedo) where any program lights or
+    a lit texture came before; else an unlit emitter of the colour over a black BSDF; trace() makes
+    it a `mask` of the opacity (README "Shader programs in the path tracer")."""
+    placed = _placed(items, to_owner)
+    first = len(placed)
+    while first > 0 and isinstance(placed[first - 1][0], n.Shader) and _readable(placed[first - 1][0]):
+        first -= 1
+    shaders = placed[first:]
+    before = placed[first - 1][0] if first > 0 else None
+    if isinstance(before, n.Constant):
+        start = [float(c) for c in before.color]
+    elif isinstance(before, (n.Matte, n.Phong, n.Whitted)):
+        start = [float(c) for c in before.diffuse]
+    else:
+        start = _encoded(ctx.background, ctx)
+    world_to_owner = np.linalg.inv(ctx.owner_to_world)
+    steps = [{"path": os.path.abspath(m.program_path), "arguments": [list(a) if isinstance(a, tuple) else a
+                                                                      for a in m.arguments],
+              "search": shader_search(m), "loc": [m.loc.file, m.loc.line, m.loc.column],
+              "to_object": matrix_string(world_to_owner), "to_texture": matrix_string(np.linalg.inv(placed_to)),
+              "centre": [0.0, 0.0, 0.0]} for m, placed_to in shaders]
+    key = ("shader", tuple(start), ctx.srgb,
+           tuple((s["path"], repr(s["arguments"]), _rounded(world_to_owner), _rounded(np.linalg.inv(t)))
+                 for s, (_, t) in zip(steps, shaders, strict=True)))
+    if ctx.keys_only:
+        return _Built({}, None, key)
+    programs = [load_shader_program(m) for m, _ in shaders]
+    for program, (_, placed_to) in zip(programs, shaders, strict=True):
+        _probe(program, world_to_owner, np.linalg.inv(placed_to))
+    lit = any(p.lit for p in programs) or isinstance(before, _LIT_TEXTURES)
+    traces = any(p.traces for p in programs)
+    import json
+
+    chain = json.dumps({"start": start, "lit": lit, "srgb": ctx.srgb, "steps": steps})
+
+    def texture(mode: str) -> dict:
+        return {"type": "boogashader", "chain": chain, "mode": mode}
+
+    bsdf = _diffuse(texture("albedo")) if lit else _black()
+    if traces:
+        bsdf = {"type": "mask", "opacity": texture("opacity"), "bsdf": bsdf}
+    return _Built(bsdf, None if lit else texture("radiance"), key)
+
+
+def _probe(program, world_to_object: np.ndarray, object_to_texture: np.ndarray) -> None:  # noqa: ANN001
+    """Run the program once on one point (drjit.scalar) as the path tracer would: what it cannot
+    do there (a loop) is a BSLError now, naming the program, and not an exception inside Mitsuba."""
+    import drjit as dr
+
+    from .bsl.path_host import PathFrame, PathHost
+
+    m = dr.scalar
+    frame = PathFrame(world_to_object, object_to_texture, (0.0, 0.0, 0.0), program.images)
+    p, nrm = m.Array3f64(0.0, 0.0, 1.0), m.Array3f64(0.0, 0.0, 1.0)
+    host = PathHost(m, frame, p, nrm, nrm, 0.0)
+    program.run(host, m.Array3f(0.5, 0.5, 0.5), p, nrm, m.Array3f64(0.0, 0.0, 2.0), m.Array3f64(0.0, 0.0, -1.0))
 
 
 # ------------------------------------------------------------------------------ public API
@@ -321,7 +429,9 @@ def bsdf_for(material: PosedMaterial | None, background: Sequence[float], ambien
     built = _build(() if material is None else material.materials, np.eye(4), ctx)
     bsdf = dict(built.bsdf)
     if built.emission is not None:
-        kind = "boogaunlit" if python_plugins else "area"
+        # A program's colour needs its Python texture anyway; the built-in `area` emitter would light
+        # the neighbours with it and cannot sample it on meshes without UVs.
+        kind = "boogaunlit" if python_plugins or built.emission.get("type") == "boogashader" else "area"
         bsdf[EMITTER_KEY] = {"type": kind, "radiance": built.emission, "sampling_weight": UNLIT_SAMPLING_WEIGHT}
     return bsdf
 
@@ -376,12 +486,33 @@ def fallback_reason(material: PosedMaterial | None) -> str | None:
         if isinstance(m, n.PolygonMapper) and m.image and _is_noop(m):
             reasons.append(f"{m.loc}: polygonmapper image {m.image!r} not found or unreadable; "
                            "it leaves the colour unchanged")
-    for m in _reachable(material.materials):
-        if isinstance(m, n.Shader):
-            reasons.append(f"{m.loc}: shader programs are not supported yet; {m.program!r} is rendered as a "
-                           "mid-grey matte")
+    reachable = _reachable(material.materials)
+    for m in reachable:
+        if isinstance(m, n.Shader):  # the deciding texture: its chain; in a checker cell: itself
+            reasons.extend(_shader_reasons(material.materials if m is reachable[0] else (m,)))
         elif isinstance(m, n.Checker) and (m.even is None or m.odd is None):
             reasons.append(f"{m.loc}: checker without an even or odd texture; those cells show the background")
         elif not isinstance(m, (n.Constant, n.Matte, n.Phong, n.Whitted, n.Checker, n.PolygonMapper)):
             reasons.append(f"{m.loc}: unsupported texture {m.keyword!r}; rendered as a mid-grey matte")
     return "; ".join(dict.fromkeys(reasons)) or None
+
+
+def _shader_reasons(items: Sequence[n.Material]) -> list[str]:
+    """The warnings of the programs that decide the colour (each `.format()`ted), and missing programs."""
+    from .bsl import BSLError
+
+    placed = _placed(items, np.eye(4))
+    first = len(placed)
+    while first > 0 and isinstance(placed[first - 1][0], n.Shader):
+        first -= 1
+    out: list[str] = []
+    for m, _ in placed[first:]:
+        if not _readable(m):
+            out.append(f"{m.loc}: shader program {m.program!r} not found; rendered as a mid-grey matte")
+            continue
+        try:
+            program = load_shader_program(m)
+        except BSLError:
+            continue  # bsdf_for raises it: the render stops with the error
+        out.extend(w.format() for w in program.warnings)
+    return out

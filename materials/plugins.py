@@ -6,6 +6,8 @@ BSDF:     `boogaphong`  classic Phong: kd/pi + ks/pi * |R.V|^n / cos(N.L), cosin
 Textures: `boogaplanar` polygonmapper's planar image projection (uv computed from the hit point)
           `boogachecker_texture` BOOGA's 3D cell choice between two child textures (only for the
                         emission of a checker nested in a checker; checkers otherwise use built-ins)
+          `boogashader` BSL shader programs (`shader` textures): a lit program's albedo, an unlit
+                        one's radiance, a tracing one's opacity (see ShaderChain, materials.bsl.path_host)
 Emitter:  `boogaunlit`  an unlit, two-sided surface colour (constant, background, Ka*A)
 
 Matrices travel as strings of 16 numbers (row-major, p' = M @ [x, y, z, 1]) so the dicts stay
@@ -67,6 +69,7 @@ def register_plugins() -> None:
     mi.register_texture("boogaplanar", lambda props: classes["planar"](props))
     mi.register_emitter("boogaunlit", lambda props: classes["unlit"](props))
     mi.register_bsdf("boogawhitted", lambda props: classes["whitted"](props))
+    mi.register_texture("boogashader", lambda props: classes["shader"](props))
     _CLASSES[variant] = classes
     _REGISTERED.add(variant)
 
@@ -428,5 +431,100 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
         def to_string(self) -> str:
             return f"BoogaWhitted[reflectivity={self.r}, transparency={self.t}, eta={self.eta}]"
 
+    class ShaderTexture(TextureBase):
+        """BSL shader programs (`shader` textures) run at the hit: see `shader_chain`. `mode` is what
+        the texture gives: "albedo" (the lit colour under the stand-in light, clamped to [0, 1],
+        divided by the opacity), "opacity" (1 - the transmission of trace(), grey) or "radiance"
+        (an unlit program's colour, not clamped above)."""
+
+        def __init__(self, props) -> None:
+            TextureBase.__init__(self, props)
+            self.chain = ShaderChain(props.get("chain"))
+            self.mode = str(props.get("mode", "albedo"))
+            variant = mi.variant()
+            self.m = dr.scalar if variant.startswith("scalar") else __import__(mi.Float.__module__, fromlist=["_"])
+
+        def eval(self, si, active=True):
+            return mi.Color3f(self.chain.evaluate(self.m, si, self.mode))
+
+        def mean(self) -> float:
+            return 0.5
+
+        def to_string(self) -> str:
+            return f"BoogaShader[{self.mode}: {', '.join(s.program.file for s in self.chain.steps)}]"
+
     return {"phong": Phong, "checker_texture": CheckerTexture, "planar": Planar,
-            "unlit": Unlit, "whitted": Whitted}
+            "unlit": Unlit, "whitted": Whitted, "shader": ShaderTexture}
+
+
+class _Step:
+    __slots__ = ("program", "frame")
+
+    def __init__(self, program, frame) -> None:  # noqa: ANN001 - a bsl.Compiled, a bsl.path_host.PathFrame
+        self.program, self.frame = program, frame
+
+
+class ShaderChain:
+    """The `shader` textures that decide a surface's colour, in order, with the colour handed to the
+    first (the background, or the diffuse colour of the texture before them): JSON made by
+    `materials.mapping` (keys: start, lit, srgb, steps: [{path, arguments, search, loc, to_object,
+    to_texture, centre}]). Programs are loaded (compiled once per process) when the plugin is."""
+
+    def __init__(self, text: str) -> None:
+        import json
+
+        from bsdl.errors import Loc
+
+        from .bsl import load_program
+        from .bsl.path_host import PathFrame
+
+        data = json.loads(text)
+        self.start = [float(c) for c in data["start"]]
+        self.lit, self.srgb = bool(data["lit"]), bool(data["srgb"])
+        self.steps = []
+        for s in data["steps"]:
+            loc = Loc(*s["loc"]) if s.get("loc") else None
+            program = load_program(s["path"], s["arguments"], used_at=loc, search=s["search"])
+            frame = PathFrame(parse_matrix(s["to_object"]), parse_matrix(s["to_texture"]), s["centre"],
+                              program.images)
+            self.steps.append(_Step(program, frame))
+        self.traces = any(s.program.traces for s in self.steps)
+
+    def colour(self, m, si, traced: float):  # noqa: ANN001, ANN201 - drjit namespace, interaction -> m.Array3f
+        from .bsl.path_host import PathHost, _linear
+
+        wpos, wnorm = m.Array3f64(si.p), m.Array3f64(si.sh_frame.n)
+        d = si.to_world(si.wi)  # towards the ray's origin
+        eye = wpos + m.Array3f64(d) * m.Float64(si.t)
+        rdir = -m.Array3f64(d)
+        col = m.Array3f(*self.start)
+        for step in self.steps:
+            import drjit as dr
+
+            onorm = dr.normalize(_linear(m, step.frame.n_to_obj, wnorm)) if step.frame.object_transformed else wnorm
+            host = PathHost(m, step.frame, wpos, wnorm, onorm, traced)
+            col = step.program.run(host, col, wpos, wnorm, eye, rdir)
+        return col
+
+    def evaluate(self, m, si, mode: str):  # noqa: ANN001, ANN201
+        """The texture value of `mode` (ShaderTexture) at the hits of `si`, as m.Array3f."""
+        import drjit as dr
+
+        black = self.colour(m, si, 0.0)
+        if self.traces:
+            white = self.colour(m, si, 1.0)
+            difference = white - black
+            t = dr.clip((difference.x + difference.y + difference.z) * (1.0 / 3.0), 0.0, 1.0)
+        else:
+            t = 0.0
+        if mode == "opacity":
+            o = 1.0 - t
+            return m.Array3f(o, o, o)
+        if mode == "radiance":
+            value = dr.maximum(black, 0.0)
+        else:
+            value = dr.clip(black / dr.maximum(1.0 - t, 1e-6), 0.0, 1.0) if self.traces else dr.clip(black, 0.0, 1.0)
+        if self.srgb:  # the colours are sRGB-encoded values, like the scene's (materials.colours)
+            value = dr.select(value <= 0.04045, value / 12.92,
+                              dr.power((dr.maximum(value, 0.04045) + 0.055) / 1.055, 2.4))
+        return value

@@ -482,7 +482,7 @@ def resample_rows(image: np.ndarray, height: int) -> np.ndarray:
 
 def _position_dependent(items: tuple) -> bool:
     for m in items:
-        if isinstance(m, (n.Checker, n.PolygonMapper)):
+        if isinstance(m, (n.Checker, n.PolygonMapper, n.Shader)):
             return True
         if isinstance(m, n.TextureList) and _position_dependent(m.items):
             return True

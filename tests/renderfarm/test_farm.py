@@ -262,14 +262,14 @@ def test_corpus_animation_end_to_end_with_movie(tmp_path: Path) -> None:
 
 
 def test_a_fallback_material_is_warned_once_per_run(tmp_path: Path) -> None:
-    """Objects whose material renders only approximately (a shader program) are said on stderr
-    once per run, not per frame and not silently."""
+    """Objects whose material renders only approximately (a shader program that is missing) are
+    said on stderr once per run, not per frame and not silently."""
     scene = tmp_path / "shaded.bsdl3"
     scene.write_text(SCENE.replace("matte { diffuse [.8,.2,.2]; }", 'shader "marble.bsl";'))
     r = cli(str(scene), "--frames", "0:3", "--spp", "1", "--resolution", "16x16", "--out", str(tmp_path / "out"),
             "--no-movie", "--quiet", "--no-denoise")
     assert r.returncode == 0, r.stderr
-    assert r.stderr.count("shader programs are not supported yet") == 1 and "Traceback" not in r.stderr
+    assert r.stderr.count("shader program 'marble.bsl' not found") == 1 and "Traceback" not in r.stderr
 
 
 def test_workers_are_recycled_after_memory_growth(tmp_path: Path) -> None:
