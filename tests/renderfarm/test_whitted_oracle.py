@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import bsdl
-from bsdl.info import summarize
 from bsdl.pose import pose
 from renderfarm.frame import whitted
 from renderfarm.frame.render import render_posed
