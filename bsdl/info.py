@@ -216,7 +216,7 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
             })
         if isinstance(node, (n.UrlProxy,)):
             unsupported["url proxies (not fetched)"] += 1
-        for m in _materials_within(node.materials):
+        for m in n.materials_within(node.materials):
             if isinstance(m, n.Shader):
                 shaders.setdefault((m.program, m.program_path, _arguments(m.arguments), str(m.loc)), {
                     "program": m.program, "path": m.program_path, "arguments": list(_arguments(m.arguments)),
@@ -241,18 +241,6 @@ def summarize(scene: n.Scene) -> dict[str, Any]:
         "warnings": [{"message": w.message, "file": w.loc.file, "line": w.loc.line, "column": w.loc.column,
                       "category": w.category.__name__} for w in scene.warnings],
     }
-
-
-def _materials_within(items: tuple) -> list:
-    """The materials of a node, those inside texture lists and checkers too."""
-    out = []
-    for m in items:
-        out.append(m)
-        if isinstance(m, n.TextureList):
-            out.extend(_materials_within(m.items))
-        elif isinstance(m, n.Checker):
-            out.extend(_materials_within(tuple(x for x in (m.even, m.odd) if x is not None)))
-    return out
 
 
 def _arguments(values: tuple) -> tuple:

@@ -110,6 +110,19 @@ class PolygonMapper(Material):
     reflectivity: float = 0.0
 
 
+def materials_within(items: tuple[Material, ...]) -> list[Material]:
+    """The materials `items` hold, those inside texture lists and checker cells too (each after
+    its container, in order)."""
+    out: list[Material] = []
+    for m in items:
+        out.append(m)
+        if isinstance(m, TextureList):
+            out.extend(materials_within(m.items))
+        elif isinstance(m, Checker):
+            out.extend(materials_within(tuple(x for x in (m.even, m.odd) if x is not None)))
+    return out
+
+
 # ------------------------------------------------------------------------------------- objects
 
 

@@ -491,6 +491,8 @@ class ShaderChain:
         self.traces = any(s.program.traces for s in self.steps)
 
     def colour(self, m, si, traced: float):  # noqa: ANN001, ANN201 - drjit namespace, interaction -> m.Array3f
+        import drjit as dr
+
         from .bsl.path_host import PathHost, _linear
 
         wpos, wnorm = m.Array3f64(si.p), m.Array3f64(si.sh_frame.n)
@@ -499,8 +501,6 @@ class ShaderChain:
         rdir = -m.Array3f64(d)
         col = m.Array3f(*self.start)
         for step in self.steps:
-            import drjit as dr
-
             onorm = dr.normalize(_linear(m, step.frame.n_to_obj, wnorm)) if step.frame.object_transformed else wnorm
             host = PathHost(m, step.frame, wpos, wnorm, onorm, traced)
             col = step.program.run(host, col, wpos, wnorm, eye, rdir)

@@ -221,8 +221,8 @@ def _set_component(index: int | None) -> Callable[..., E]:
         v = c.expr(target, scope, known)
         if v.kind != VECTOR:
             raise c.error(BSLTypeError, f"{call.name}() needs a vector variable", target.at)
-        a = c.real_arg(c.expr(value, scope, known), value.at, f"argument of {call.name}()")
         if index is None:
+            c.real_arg(c.expr(value, scope, known), value.at, f"argument of {call.name}()")  # still type-checked
             fn = v.fn
             return E(REAL, _NOT_CONST, lambda st: (fn(st), fn(st), 1.0)[2])
         if not isinstance(target, t.Name):
@@ -230,9 +230,7 @@ def _set_component(index: int | None) -> Callable[..., E]:
                           target.at)
         parts = [t.Call(call.at, f"get{axis}", (target,)) if i != index else value for i, axis in enumerate("xyz")]
         assign = t.Assign(call.at, target.name, "=", t.VectorLiteral(call.at, tuple(parts)), target.at)
-        e = c.expr(assign, scope, known)
-        del a
-        return E(REAL, _NOT_CONST, lambda st: (e.fn(st), 1.0)[1]) if not e.is_const else _const(REAL, 1.0)
+        return c.expr(assign, scope, known)  # an assignment's value is 1, as setx's
 
     return compile_
 

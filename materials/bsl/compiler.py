@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -221,7 +220,7 @@ class Compiler:
                 bound.append((slot, expr.const, expr.kind))
                 names[param.name] = expr.const
             else:
-                setters.append(_setter(slot, expr))
+                setters.append(_store(slot, expr))
         body = self.block(self.tree.body, params_scope, known)
         if not setters:
             return body, bound, names
@@ -704,11 +703,6 @@ def _same(a: Any, b: Any) -> bool:
     return type(a) is type(b) and a == b
 
 
-def _setter(slot: Slot, expr: E) -> Callable[[State], None]:
-    fn = expr.fn
-    return lambda st: st.vars.__setitem__(slot, fn(st))
-
-
 def _store(slot: Slot, expr: E) -> Callable[[State], None]:
     fn = expr.fn
     return lambda st: st.vars.__setitem__(slot, fn(st))
@@ -740,19 +734,4 @@ def compile_program(tree: t.ProgramTree, arguments: tuple, loader: Loader, image
     return Compiled(tree.file, tree.name, names, c.warnings, c.lit, c.traces, c.reads_col or not c.col_assigned, body, bound,
                     c.images)
 
-
-def default_loader(search: list[str]) -> Loader:
-    """Nested programs by name: beside the calling program, then in `search` (the scene's
-    folder, the working directory), as the scene's own `shader` textures are found."""
-    from .syntax import parse_program
-
-    def load(name: str, caller: str) -> t.ProgramTree | None:
-        for folder in [os.path.dirname(caller), *search]:
-            path = os.path.join(folder, name)
-            if os.path.isfile(path):
-                with open(path, encoding="latin-1") as f:
-                    return parse_program(f.read(), path)
-        return None
-
-    return load
 

@@ -177,8 +177,7 @@ class Ops:
         return self.where(mask, 1.0, 0.0)
 
     def add(self, a: Any, b: Any) -> Any:
-        return a + b if isinstance(a, float) and isinstance(b, float) else self.real(a) + self.real(b) \
-            if not isinstance(a, float) else b + a
+        return b + a if isinstance(a, float) else a + b  # an array on the left keeps its type
 
     def sub(self, a: Any, b: Any) -> Any:
         if isinstance(a, float) and isinstance(b, float):
@@ -219,8 +218,7 @@ class Ops:
         b = self.arr_real(b) if isinstance(b, float) else b
         magnitude = dr.exp2(b * dr.log2(dr.abs(a)))
         integral = dr.trunc(b) == b
-        odd = integral & (dr.abs(dr.fmod(b, 2.0)) == 1.0) if hasattr(dr, "fmod") else \
-            integral & (dr.abs(b - 2.0 * dr.trunc(b * 0.5)) == 1.0)
+        odd = integral & (dr.abs(b - 2.0 * dr.trunc(b * 0.5)) == 1.0)
         signed = dr.select((a < 0.0) & odd, -magnitude, magnitude)
         signed = dr.select((a < 0.0) & ~integral, dr.nan, signed)
         signed = dr.select(b == 0.0, 1.0, signed)
@@ -275,9 +273,6 @@ class Ops:
         dr = self.dr
         return (dr.abs(value.x) >= EPSILON) | (dr.abs(value.y) >= EPSILON) | (dr.abs(value.z) >= EPSILON)
 
-    def nonzero(self, value: Any) -> Any:
-        """`&&`'s and `||`'s exact test."""
-        return value != 0.0 if isinstance(value, float) else value != 0.0
 
     def both(self, a: Any, b: Any) -> Any:
         if isinstance(a, bool) and isinstance(b, bool):

@@ -23,12 +23,14 @@ def upload(kind: Any, values: np.ndarray | None) -> Any:
 
 
 class Affine:
-    """A 3 x 4 matrix per lane, gathered from a flat table of 12 doubles per entry: applied to
-    points (with the translation), to vectors (without) and, transposed, to normals."""
+    """A 3 x 4 matrix per lane, gathered from a flat table of 12 doubles per entry (or, with
+    `first`, the 12 doubles from that per-lane position of a table of records): applied to points
+    (with the translation), to vectors (without) and, transposed, to normals."""
 
-    def __init__(self, dr, m, table: Any, index: Any, active: Any = True) -> None:  # noqa: ANN001 - drjit
+    def __init__(self, dr, m, table: Any, index: Any, active: Any = True, first: Any = None) -> None:  # noqa: ANN001
         self.m = m
-        self.rows = [dr.gather(m.Float64, table, index * 12 + k, active) for k in range(12)]
+        start = index * 12 if first is None else first
+        self.rows = [dr.gather(m.Float64, table, start + k, active) for k in range(12)]
 
     def point(self, p: Any) -> Any:
         r = self.rows

@@ -87,7 +87,7 @@ class WhittedHost:
             return dr.gather(m.Float64, geo.shader_records, base + k)
 
         # world -> object, object -> world, object -> texture, texture -> object
-        self._maps = [_RecordAffine(dr, m, geo.shader_records, base + B.SHADER_MAPS + 12 * k) for k in range(4)]
+        self._maps = [Affine(dr, m, geo.shader_records, nodes, first=base + B.SHADER_MAPS + 12 * k) for k in range(4)]
         self._centre = m.Array3f64(*(field(B.SHADER_CENTRE + k) for k in range(3)))
         self.object_transformed = field(B.SHADER_FLAGS) != 0.0
         self.texture_transformed = field(B.SHADER_FLAGS + 1) != 0.0
@@ -177,10 +177,3 @@ class WhittedHost:
             texels = geo.shader_images[id(image)] = (self.m.Float(np.ascontiguousarray(image.pixels).ravel()), image)
         return bsl_texel(self.m, texels[0], 0, image.width, image.height, x, y)
 
-
-class _RecordAffine(Affine):
-    """An Affine whose 12 values start at a per-lane offset of a flat table."""
-
-    def __init__(self, dr, m, table: Any, start: Any) -> None:  # noqa: ANN001 - drjit
-        self.m = m
-        self.rows = [dr.gather(m.Float64, table, start + k) for k in range(12)]

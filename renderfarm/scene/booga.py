@@ -516,7 +516,7 @@ def texture_table(posed: PosedScene) -> tuple[TextureTable, list[int]]:
     # getuv's centre (bsl-reference §9.6): the bounding box of everything a texture's owner holds.
     boxes: dict[bytes, list] = {}
     for shape in posed.shapes:
-        if shape.material is not None and any(isinstance(m, n.Shader) for m in _all_materials(shape.material.materials)):
+        if shape.material is not None and any(isinstance(m, n.Shader) for m in n.materials_within(shape.material.materials)):
             boxes.setdefault(_owner_key(shape.material.owner_to_world), []).append(shape.bbox)
     for key, found in boxes.items():
         low = np.min([b[0] for b in found], axis=0)
@@ -525,17 +525,6 @@ def texture_table(posed: PosedScene) -> tuple[TextureTable, list[int]]:
     roots = [PASS_NODE if (pm := shape.material) is None
              else _texture_node(textures, pm.materials, np.eye(4), pm.owner_to_world) for shape in posed.shapes]
     return textures, roots
-
-
-def _all_materials(items: tuple[n.Material, ...]) -> list[n.Material]:
-    out: list[n.Material] = []
-    for m in items:
-        out.append(m)
-        if isinstance(m, n.TextureList):
-            out.extend(_all_materials(m.items))
-        elif isinstance(m, n.Checker):
-            out.extend(_all_materials(tuple(x for x in (m.even, m.odd) if x is not None)))
-    return out
 
 
 def booga_scene(posed: PosedScene, settings: RenderSettings) -> BoogaScene:
