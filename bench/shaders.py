@@ -3,7 +3,9 @@
 integrators, and whether a program's kernels are compiled once (drjit's kernel history: the
 kernels of every frame after the first must all be cache hits).
 
-    .venv/bin/python bench/shaders.py [--frames 6] [--repeats 3] [--size 200] [--spp 8]
+    .venv/bin/python bench/shaders.py [--frames 6] [--repeats 3] [--size N] [--spp 8]
+
+Frames are rendered at each scene's own resolution (200x200, planet 500x500), or --size N x N.
 
 whitted: --compat booga, 1 sample per pixel (the original's picture); path: the path tracer at
 --spp samples, no denoising. Times are the median per frame over the repeats, after one warm-up
@@ -72,7 +74,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=6)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--size", type=int, default=200)
+    parser.add_argument("--size", type=int, default=0, help="square size; 0: each scene's own resolution")
     parser.add_argument("--spp", type=int, default=8)
     parser.add_argument("--integrators", default="whitted,path")
     args = parser.parse_args()
@@ -82,10 +84,12 @@ def main() -> None:
 
     choice = backend.choose("auto")
     mi = backend.activate(choice, 1)
-    print(f"variant {choice.variant}, 1 render thread, {args.size}x{args.size}, {args.frames} frames x {args.repeats}")
+    size = f"{args.size}x{args.size}" if args.size else "each scene's own resolution"
+    print(f"variant {choice.variant}, 1 render thread, {size}, {args.frames} frames x {args.repeats}")
+    resolution = (args.size, args.size) if args.size else None
     settings_of = {
-        "whitted": RenderSettings(spp=1, resolution=(args.size, args.size), compat="booga", integrator="whitted"),
-        "path": RenderSettings(spp=args.spp, resolution=(args.size, args.size), denoise=False),
+        "whitted": RenderSettings(spp=1, resolution=resolution, compat="booga", integrator="whitted"),
+        "path": RenderSettings(spp=args.spp, resolution=resolution, denoise=False),
     }
     with tempfile.TemporaryDirectory() as tmp:
         for name in SCENES:

@@ -149,7 +149,7 @@ class _Ops:
     trunc: Callable[[Any], Any]
     to_float: Callable[[Any], Any]
     perm: Callable[[Any], Any]
-    value: Callable[[Any, int], Any]
+    corner_value: Callable[[Any, int], Any]  # R[(H[i] & 255) + offset]: the last hash level and the value at once
 
 
 class _NumpyOps(_Ops):
@@ -157,7 +157,7 @@ class _NumpyOps(_Ops):
         self.trunc = lambda x: np.asarray(x).astype(np.int64)  # astype truncates towards zero, as C does
         self.to_float = lambda i: np.asarray(i).astype(np.float64)
         self.perm = lambda i: PERMUTATION[i]
-        self.value = lambda m, offset: VALUES[m + offset]
+        self.corner_value = lambda i, offset: _corner_values(offset)[i]
 
 
 _NUMPY = _NumpyOps()
@@ -168,15 +168,25 @@ class _DrjitOps(_Ops):
         import drjit as dr
 
         perm = m.Int(PERMUTATION)
-        values = m.Float64(VALUES)
+        tables = {offset: m.Float64(_corner_values(offset)) for offset in (0, 4, 8)}
         self.trunc = m.Int  # Float64 -> Int32 conversion truncates, like C's (int)
         self.to_float = m.Float64
         # Indices are non-negative (masked), so the Int -> UInt cast only changes the type gather wants.
         self.perm = lambda i: dr.gather(m.Int, perm, m.UInt(i))
-        self.value = lambda i, offset: dr.gather(m.Float64, values, m.UInt(i + offset))
+        self.corner_value = lambda i, offset: dr.gather(m.Float64, tables[offset], m.UInt(i))
 
 
 _DRJIT: dict[Any, _DrjitOps] = {}
+_CORNER_VALUES: dict[int, np.ndarray] = {}
+
+
+def _corner_values(offset: int) -> np.ndarray:
+    """R[(H[i] & 255) + offset] for every i: a corner's last hash level and its value in one
+    look-up (the same numbers; a third fewer gathers per noise, which is most of its cost)."""
+    table = _CORNER_VALUES.get(offset)
+    if table is None:
+        table = _CORNER_VALUES[offset] = _read_only(VALUES[(PERMUTATION & 255) + offset])
+    return table
 
 
 def _drjit_ops(m: Any) -> _DrjitOps:
@@ -204,10 +214,10 @@ def _noise_sums(ops: _Ops, p: Sequence[Any], corners: Sequence[tuple[int, int, i
     hxy = {(a, b): ops.perm(hx[a] ^ ly[b]) for a in (0, 1) for b in (0, 1)}
     sums: list[Any] = [None] * len(offsets)
     for a, b, c in corners:
-        m = ops.perm(hxy[a, b] ^ lz[c]) & 255
+        index = hxy[a, b] ^ lz[c]
         w = (wx[a] * wy[b]) * wz[c]
         for k, offset in enumerate(offsets):
-            term = w * ops.value(m, offset)
+            term = w * ops.corner_value(index, offset)
             sums[k] = term if sums[k] is None else sums[k] + term
     return sums
 
