@@ -3,13 +3,16 @@
 integrators, and whether a program's kernels are compiled once (drjit's kernel history: the
 kernels of every frame after the first must all be cache hits).
 
-    .venv/bin/python bench/shaders.py [--frames 6] [--repeats 3] [--size N] [--spp 8]
+    .venv/bin/python bench/shaders.py [--frames 6] [--repeats 3] [--size N] [--spp 8] [--scenes a,b]
+                                      [--integrators whitted,path]
 
 Frames are rendered at each scene's own resolution (200x200, planet 500x500), or --size N x N.
 
 whitted: --compat booga, 1 sample per pixel (the original's picture); path: the path tracer at
 --spp samples, no denoising. Times are the median per frame over the repeats, after one warm-up
-frame (which compiles the kernels); the ratio is shaded / plain.
+frame (which compiles the kernels); the ratio is shaded / plain. The CPU time of the process per
+frame (time.process_time, one render thread) is printed too: on a machine shared with other work
+it varies much less than the wall-clock time.
 """
 
 from __future__ import annotations
@@ -45,8 +48,8 @@ def plain_variant(text: str) -> str:
     return "".join(out)
 
 
-def _frames(scene_path: Path, settings, mi, frames: int, history: bool) -> tuple[float, int]:  # noqa: ANN001
-    """(median seconds per frame, kernels compiled after the first frame)."""
+def _frames(scene_path: Path, settings, mi, frames: int, history: bool) -> tuple[float, float, int]:  # noqa: ANN001
+    """(median seconds per frame, median CPU seconds per frame, kernels compiled after the first frame)."""
     import drjit as dr
 
     import bsdl
@@ -55,19 +58,20 @@ def _frames(scene_path: Path, settings, mi, frames: int, history: bool) -> tuple
 
     scene = bsdl.parse(scene_path)
     render_posed(pose(scene, 0.0, compat=settings.compat), settings, mi)  # warm-up: compiles
-    times, compiled = [], 0
+    times, cpu, compiled = [], [], 0
     if history:
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
     for f in range(1, frames + 1):
         posed = pose(scene, float(f), compat=settings.compat)
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         render_posed(posed, settings, mi)
         times.append(time.perf_counter() - started)
+        cpu.append(time.process_time() - started_cpu)
     if history:
         compiled = sum(1 for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT and not k.get("cache_hit"))
         dr.set_flag(dr.JitFlag.KernelHistory, False)
-    return statistics.median(times), compiled
+    return statistics.median(times), statistics.median(cpu), compiled
 
 
 def main() -> None:
@@ -77,6 +81,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=0, help="square size; 0: each scene's own resolution")
     parser.add_argument("--spp", type=int, default=8)
     parser.add_argument("--integrators", default="whitted,path")
+    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated corpus shader scenes")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     from renderfarm.scene import backend
@@ -92,22 +97,27 @@ def main() -> None:
         "path": RenderSettings(spp=args.spp, resolution=resolution, denoise=False),
     }
     with tempfile.TemporaryDirectory() as tmp:
-        for name in SCENES:
+        for name in args.scenes.split(","):
             shaded = CORPUS / f"{name}.bsdl3"
             plain = Path(tmp) / f"{name}-plain.bsdl3"
             plain.write_text(plain_variant(shaded.read_text()))
             for integrator in args.integrators.split(","):
                 settings = settings_of[integrator]
-                rows: dict[str, list[float]] = {"shaded": [], "plain": []}
+                rows: dict[str, list[float]] = {"shaded": [], "plain": [], "shaded_cpu": [], "plain_cpu": []}
                 compiled = 0
                 for repeat in range(args.repeats):  # interleaved: both see the same machine state
-                    seconds, kernels = _frames(shaded, settings, mi, args.frames, history=repeat == 0)
+                    seconds, cpu, kernels = _frames(shaded, settings, mi, args.frames, history=repeat == 0)
                     rows["shaded"].append(seconds)
+                    rows["shaded_cpu"].append(cpu)
                     compiled = max(compiled, kernels)
-                    rows["plain"].append(_frames(plain, settings, mi, args.frames, history=False)[0])
+                    seconds, cpu, _ = _frames(plain, settings, mi, args.frames, history=False)
+                    rows["plain"].append(seconds)
+                    rows["plain_cpu"].append(cpu)
                 s, p = statistics.median(rows["shaded"]), statistics.median(rows["plain"])
+                sc, pc = statistics.median(rows["shaded_cpu"]), statistics.median(rows["plain_cpu"])
                 print(f"{name:<13} {integrator:<8} shaded {s * 1000:7.1f} ms/frame  plain {p * 1000:7.1f} ms/frame  "
-                      f"ratio {s / p:4.2f}x  kernels compiled after the first frame: {compiled}")
+                      f"ratio {s / p:4.2f}x  (CPU {sc * 1000:.1f} / {pc * 1000:.1f} ms: {sc / pc:4.2f}x)  "
+                      f"kernels compiled after the first frame: {compiled}")
 
 
 if __name__ == "__main__":

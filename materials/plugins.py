@@ -443,9 +443,40 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
             self.mode = str(props.get("mode", "albedo"))
             variant = mi.variant()
             self.m = dr.scalar if variant.startswith("scalar") else __import__(mi.Float.__module__, fromlist=["_"])
+            self.memo = None if variant.startswith("scalar") else _Memo()
+            self.zero = None if variant.startswith("scalar") else dr.opaque(mi.Float, 0.0)
 
         def eval(self, si, active=True):
-            return mi.Color3f(self.chain.evaluate(self.m, si, self.mode))
+            if self.memo is None:  # scalar variants: one point per call, nothing to share or skip
+                return mi.Color3f(self.chain.evaluate(self.m, si, self.mode))
+            # The value does not depend on `active` (the program runs on every lane), so one
+            # evaluation serves every call on the same hit: Mitsuba's path integrator asks twice
+            # per bounce (eval_pdf for the light sample, sample for the next direction).
+            inputs = (si.p, si.sh_frame.s, si.sh_frame.t, si.sh_frame.n, si.wi, si.t)
+            value = self.memo.get(inputs)
+            if value is None:
+                value = self.memo.put(inputs, self._run(si))
+            return value
+
+        def _run(self, si):  # noqa: ANN001, ANN202
+            """The program on the hits of `si` (0 where it holds no hit). It runs inside a symbolic
+            conditional on the hits: Mitsuba calls a scene's only BSDF directly, without testing
+            that any lane of a packet needs it, so on its own the program would run for every
+            packet of every bounce, the rays that left the scene included (measured: three times
+            the work on planet). The LLVM backend branches around an `if` whose packet has no
+            active lane. The mask is the hits, not `active`: eval_pdf and sample pass different
+            masks, and both must be able to use the one evaluation."""
+
+            def shaded(si):  # noqa: ANN001, ANN202
+                return mi.Color3f(self.chain.evaluate(self.m, si, self.mode))
+
+            # Not a literal 0 for the misses: where a program's colour has a literal 0 component,
+            # drjit 1.5 took the two equal literals for an unchanged variable and used the one
+            # rendered inside the `else` block after the `if` (LLVM: "Instruction does not
+            # dominate all uses"; checkers). An opaque 0 is a variable of its own.
+            zero = self.zero
+            return dr.if_stmt(args=(si,), cond=si.is_valid(), true_fn=shaded,
+                              false_fn=lambda si: mi.Color3f(zero, zero, zero), mode="symbolic", label="boogashader")
 
         def mean(self) -> float:
             return 0.5
@@ -455,6 +486,57 @@ def _define(mi):  # the mitsuba module of one variant; returns its classes
 
     return {"phong": Phong, "checker_texture": CheckerTexture, "planar": Planar,
             "unlit": Unlit, "whitted": Whitted, "shader": ShaderTexture}
+
+
+class _Memo:
+    """The last value a texture computed, keyed on the identity of the JIT variables it read (their
+    indices). Inside Mitsuba's symbolic loops and calls the loop body is traced once, and a second
+    evaluation on the same hit within that trace gets the variables the first one recorded
+    instead of recording the whole program again. The inputs are held with the value, so their
+    indices cannot be given to other variables while the entry lives; any new variable (the next
+    bounce's trace, the next frame) misses and replaces it."""
+
+    __slots__ = ("inputs", "key", "value")
+
+    def __init__(self) -> None:
+        self.key, self.inputs, self.value = None, None, None
+
+    @staticmethod
+    def _key(inputs: tuple) -> tuple[tuple, list] | None:
+        """(the variables' indices, new references to them) or None where one is not a JIT variable."""
+        import drjit as dr
+
+        indices, held = [], []
+        for x in _leaves(dr, inputs):
+            index = getattr(x, "index", 0)
+            if not index:  # not a JIT variable (or an unset one): no identity to key on
+                return None
+            indices.append(index)
+            # A copy of the array object references the same variable; the interaction's own
+            # members may be views that Mitsuba overwrites later, which would free the variable.
+            held.append(type(x)(x))
+        return tuple(indices), held
+
+    def get(self, inputs: tuple):  # noqa: ANN201 - the texture's value type
+        key = self._key(inputs)
+        return self.value if key is not None and key[0] == self.key else None
+
+    def put(self, inputs: tuple, value):  # noqa: ANN001, ANN201
+        key = self._key(inputs)
+        self.key, self.inputs = (None, None) if key is None else key
+        self.value = value
+        return value
+
+
+def _leaves(dr, inputs: tuple) -> list:  # noqa: ANN001 - drjit
+    """The flat JIT arrays of a tuple of drjit 3-vectors and flat arrays."""
+    out = []
+    for x in inputs:
+        if dr.depth_v(x) > 1:
+            out.extend(x[i] for i in range(len(x)))
+        else:
+            out.append(x)
+    return out
 
 
 class _Step:

@@ -11,7 +11,18 @@ import numpy as np
 
 def take(dr, values: Any, index: Any) -> Any:  # noqa: ANN001 - drjit
     """values[index] of a 3-vector array (drjit gathers only from flat arrays)."""
+    # A gather evaluates its source first; one eval of all three components makes that one
+    # kernel instead of three, each recomputing what the components share (a program's noise).
+    dr.eval(values)
     return type(values)(*(dr.gather(type(c), c, index) for c in (values.x, values.y, values.z)))
+
+
+def put(dr, target: Any, values: Any, index: Any, active: Any = True) -> None:  # noqa: ANN001 - drjit
+    """dr.scatter(target, values, index, active) with the target's components evaluated first, in
+    one kernel: each component's scatter evaluates its target, which would otherwise launch the
+    scatters queued before it one by one (the values computed again for every component)."""
+    dr.eval(target)
+    dr.scatter(target, values, index, active)
 
 
 def upload(kind: Any, values: np.ndarray | None) -> Any:
@@ -73,6 +84,7 @@ class Hits:
     def subset(self, dr, index: Any) -> Hits:  # noqa: ANN001 - drjit
         """The hits at `index`."""
         m_uint = type(index)
+        dr.eval(self.p, self.n, self.e, self.d, self.weight, self.prim)  # one kernel for every source (see take)
         return Hits(take(dr, self.p, index), take(dr, self.n, index), take(dr, self.e, index),
                     take(dr, self.d, index), dr.gather(type(self.weight), self.weight, index),
                     None if self.prim is None else dr.gather(m_uint, self.prim, index))

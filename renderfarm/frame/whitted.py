@@ -32,7 +32,7 @@ import numpy as np
 from renderfarm.errors import RenderError
 from renderfarm.scene import booga as B
 
-from .lanes import Affine, Hits, Rays, take, upload
+from .lanes import Affine, Hits, Rays, put, take, upload
 
 EPSILON = 1e-5  # BOOGA's EPSILON: tolerances of normals, refraction and the shadow test
 CHECKER_BORDER = float(np.float32(0.002))  # α of §7.5, a float constant widened
@@ -180,7 +180,7 @@ class _Frame:
         if dr.width(incoming) > 1:
             incoming = take(dr, incoming, index)  # one start colour per ray (a mapper's mirror)
         shaded = self.shade(h, dr.gather(m.UInt, geo.prim_texture, prim), depth, incoming)
-        dr.scatter(colour, shaded, index)
+        put(dr, colour, shaded, index)
         if depth == 1:
             self.camera_on_cell_plane = dr.full(m.Bool, False, count)
             dr.scatter(self.camera_on_cell_plane, self.on_cell_plane, index)
@@ -362,9 +362,9 @@ class _Frame:
         dr, m = self.dr, self.m
         for count, src, second, factor in reversed(steps):
             parent = dr.zeros(m.Array3f, count)
-            dr.scatter(parent, colour * factor, src, ~second)  # first slots: one per parent
+            put(dr, parent, colour * factor, src, ~second)  # first slots: one per parent
             chosen = take(dr, parent, src)
-            dr.scatter(parent, chosen + colour * factor, src, second)  # then the other cell's
+            put(dr, parent, chosen + colour * factor, src, second)  # then the other cell's
             colour = parent
         return colour
 
@@ -446,7 +446,7 @@ class _Frame:
         start = take(dr, colour, index)
         hit, seen = self.trace(rays, depth + 1, start)
         mirrored = dr.zeros(m.Array3f, dr.width(kr))
-        dr.scatter(mirrored, dr.select(hit, seen, start), index)
+        put(dr, mirrored, dr.select(hit, seen, start), index)
         return dr.select(reflect, (1.0 - kr) * colour + kr * mirrored + dr.gather(m.Array3f, self.geo.tex_specular, node)
                          * shadowed_specular, colour)
 
@@ -548,6 +548,7 @@ class _Frame:
         out = []
         for which in (~second, second):
             hit, colour = dr.full(m.Bool, False, count), dr.zeros(m.Array3f, count)
+            dr.eval(hit, colour)  # the targets at once, so the scatters below run in one kernel (lanes.put)
             dr.scatter(hit, hits, src, which)
             dr.scatter(colour, colours, src, which)
             out.append((hit, colour))

@@ -16,7 +16,7 @@ import numpy as np
 
 from renderfarm.scene import booga as B
 
-from .lanes import Affine, Hits, Rays, take
+from .lanes import Affine, Hits, Rays, put, take
 
 MAX_TRACE_DEPTH = 4  # a program's trace() from a ray deeper than this returns Col (§9.4)
 
@@ -54,7 +54,7 @@ def shade_programs(frame: Any, h: Hits, rec_hit: Any, node: Any, shader: Any, co
         else:
             rdir = hits.d
         shaded = program.run(host, start, hits.p, hits.n, hits.e, rdir)
-        dr.scatter(colour, shaded, chosen)
+        put(dr, colour, shaded, chosen)
     return colour
 
 
@@ -156,7 +156,7 @@ class WhittedHost:
         rays = Rays(take(dr, origin, index), take(dr, direction, index), dr.full(m.Float, 1.0, dr.width(index)))
         hit, seen = self.frame.trace(rays, self.depth + 1, start)
         result = m.Array3f64(col) + dr.zeros(m.Array3f64, count)
-        dr.scatter(result, dr.select(hit, m.Array3f64(seen), take(dr, result, index)), index)
+        put(dr, result, dr.select(hit, m.Array3f64(seen), take(dr, result, index)), index)
         return result
 
     def random(self, site: int) -> Any:
