@@ -1,11 +1,16 @@
 """Frame specs and frame file names.
 
-Specs: comma-separated values and half-open ranges `start:stop[:step]` (Python slice
-semantics: `0:24:0.5` is 48 frames, 0 to 23.5). Frames are real numbers."""
+Specs: comma-separated items, each a value (`12.5`, `-3`), a half-open range `start:stop[:step]`
+(Python slice semantics: `0:24:0.5` is 48 frames, 0 to 23.5) or an inclusive range
+`start-end[xstep]` as render farm managers and fileseq write them (`1-10` is 1 to 10, `1-10x2` is
+1, 3, 5, 7, 9, `0-23.5x0.5` ends at 23.5; negative ends: `-5-5`, `-10--2x2`; the step is positive
+and the range counts down when start > end, `10-1`). Forms mix: `1-10,20:30`. Frames are real
+numbers."""
 
 from __future__ import annotations
 
 import math
+import re
 from decimal import Decimal, InvalidOperation
 
 from renderfarm.errors import RenderError
@@ -26,11 +31,40 @@ def _number(text: str, spec: str) -> Decimal:
     return value
 
 
+_NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
+# start-end[xstep]: the "-" between the ends is the first one after the start's own sign.
+_INCLUSIVE = re.compile(rf"\s*(-?{_NUMBER})\s*-\s*(-?{_NUMBER})\s*(?:x\s*(-?{_NUMBER}))?\s*")
+_FORMS = ("expected a frame (12.5), an inclusive range start-end[xstep] (1-10, 1-10x2) "
+          "or a half-open range start:stop[:step] (0:24:0.5)")
+
+
+def _count(count: int, spec: str) -> None:
+    if count > MAX_FRAMES:
+        raise RenderError(f"frame spec {spec!r}: {count} frames (more than {MAX_FRAMES})")
+
+
+def _inclusive(match: re.Match[str], part: str, spec: str) -> list[Decimal]:
+    """The frames of start-end[xstep], both ends included (when on the step's grid)."""
+    start, end = _number(match[1], spec), _number(match[2], spec)
+    step = _number(match[3], spec) if match[3] else Decimal(1)
+    if step == 0:
+        raise RenderError(f"frame spec {spec!r}: step must not be 0")
+    if step < 0:
+        raise RenderError(f"frame spec {spec!r}: the step of {part!r} must be positive "
+                          "(start-end[xstep] counts down by itself when start > end, e.g. 10-1)")
+    if end < start:
+        step = -step  # fileseq's and the farm managers' 10-1: 10, 9, ..., 1
+    count = math.floor((end - start) / step) + 1  # exact: decimal arithmetic
+    _count(count, spec)
+    return [start + k * step for k in range(count)]
+
+
 def parse_frames(spec: str) -> list[float]:
     """The frames of a spec, in the order written (duplicates removed, first kept).
 
     Ranges are computed in decimal arithmetic (start + k*step), so `0:1:0.1` gives exactly the
-    frames 0, 0.1, ..., 0.9 and never 0.30000000000000004 or a spurious extra frame."""
+    frames 0, 0.1, ..., 0.9 and never 0.30000000000000004 or a spurious extra frame (and
+    `0-1x0.1` gives those and 1)."""
     frames: list[float] = []
     seen: set[float] = set()
     if not spec or not spec.strip():
@@ -40,21 +74,29 @@ def parse_frames(spec: str) -> list[float]:
         if not part:
             raise RenderError(f"frame spec {spec!r}: empty item between commas")
         fields = part.split(":")
-        if len(fields) == 1:
-            values = [_number(fields[0], spec)]
+        inclusive = _INCLUSIVE.fullmatch(part) if len(fields) == 1 else None
+        if inclusive:
+            values = _inclusive(inclusive, part, spec)
+        elif len(fields) == 1:
+            try:  # Decimal's own syntax too, as before: 1e3, +5
+                Decimal(part)
+            except InvalidOperation:
+                # "-" past a leading sign: meant as start-end, but not one
+                what = "is neither a frame nor a range" if "-" in part[1:] else "is not a number"
+                raise RenderError(f"frame spec {spec!r}: {part!r} {what}; {_FORMS}") from None
+            values = [_number(part, spec)]
         elif len(fields) in (2, 3):
             start, stop = _number(fields[0], spec), _number(fields[1], spec)
             step = _number(fields[2], spec) if len(fields) == 3 else Decimal(1)
             if step == 0:
                 raise RenderError(f"frame spec {spec!r}: step must not be 0")
             count = max(0, math.ceil((stop - start) / step))
-            if count > MAX_FRAMES:
-                raise RenderError(f"frame spec {spec!r}: {count} frames (more than {MAX_FRAMES})")
+            _count(count, spec)
             values = [start + k * step for k in range(count)]
             if not values:
                 raise RenderError(f"frame spec {spec!r}: range {part!r} is empty (half-open: stop is excluded)")
         else:
-            raise RenderError(f"frame spec {spec!r}: {part!r} is neither a frame nor start:stop[:step]")
+            raise RenderError(f"frame spec {spec!r}: {part!r} is neither a frame nor a range; {_FORMS}")
         for v in values:
             f = float(v)
             decimals = len(format(Decimal(repr(abs(f))), "f").partition(".")[2].rstrip("0"))

@@ -27,7 +27,8 @@ class WorkerSetup:
 
 @dataclass(frozen=True, slots=True)
 class FrameTask:
-    """One frame to render into `out_dir` (named by frames.frame_filename)."""
+    """One frame to render into `out_dir`, as the file `filename` there: the main process names
+    it (the folder's naming.FrameNaming; runner.run fills it in); "" means frames.frame_filename."""
 
     frame: float
     out_dir: str
@@ -35,6 +36,7 @@ class FrameTask:
     motion_blur: int
     shutter: float
     base_seed: int
+    filename: str = ""
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,6 +3,7 @@ finished frame is recorded in the manifest as soon as it is written."""
 
 from __future__ import annotations
 
+import dataclasses
 import queue
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -15,9 +16,9 @@ from renderfarm.frame.render import frame_settings
 from renderfarm.scene.translate import RenderSettings
 
 from .executor import Executor, WorkerDied
-from .frames import frame_filename
 from .manifest import FrameRecord, Manifest, fingerprint
 from .messages import FrameTask
+from .naming import LEGACY_NAMING, FrameNaming
 
 SCAN_SLICE = 0.05  # seconds of checking frames against the manifest between recording finished ones
 
@@ -36,7 +37,7 @@ class FarmReport:
 
 def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manifest, executor: Executor,
         make_task: Callable[[float], FrameTask], *, force: bool = False, retries: int = 2,
-        on_event: Callable[[str, dict], None] | None = None) -> FarmReport:
+        on_event: Callable[[str, dict], None] | None = None, naming: FrameNaming = LEGACY_NAMING) -> FarmReport:
     """Render the frames that are missing or stale (or all with `force`) through `executor`,
     recording each finished frame in the manifest as soon as it is written. A frame whose worker
     dies is retried on a fresh worker up to `retries` times, then reported as failed. An error
@@ -45,7 +46,10 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
 
     The frames are checked against the manifest in slices of SCAN_SLICE seconds between which
     finished frames are recorded: the first stale frames render while later ones are still
-    fingerprinted. The "plan" event (how many are current) comes when all are checked."""
+    fingerprinted. The "plan" event (how many are current) comes when all are checked.
+
+    `naming` names the frame files (the output folder's, as its job file records it): the
+    manifest's keys and each task's `filename`, filled in here where make_task leaves it empty."""
     report = FarmReport()
     started = time.perf_counter()
     emit = on_event or (lambda kind, data: None)
@@ -58,7 +62,14 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
     finished: queue.SimpleQueue[Future] = queue.SimpleQueue()
 
     def submit(f: float) -> None:
-        fut = executor.submit(make_task(f))
+        task = make_task(f)
+        if isinstance(task, FrameTask):  # (tests' stand-in tasks pass as they are)
+            name = naming.filename(f)
+            if not task.filename:
+                task = dataclasses.replace(task, filename=name)
+            elif task.filename != name:  # the manifest would record a file the worker never writes
+                raise ValueError(f"frame {f}: the task names {task.filename!r}, the naming {name!r}")
+        fut = executor.submit(task)
         pending[fut] = f
         fut.add_done_callback(finished.put)
 
@@ -82,7 +93,7 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
         nonlocal todo
         until = time.perf_counter() + SCAN_SLICE
         for f in unchecked:
-            if not force and manifest.is_current(frame_filename(f), fingerprints[f]):
+            if not force and manifest.is_current(naming.filename(f), fingerprints[f]):
                 report.skipped.append(f)
             else:
                 todo += 1
@@ -123,7 +134,7 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
                     submit(f)
                 else:
                     report.failed[f] = str(exc)
-                    record(FrameRecord(f, frame_filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
+                    record(FrameRecord(f, naming.filename(f), fingerprints[f], 0, 0.0, "failed", str(exc)))
                     emit("failed", {"frame": f, "error": str(exc)})
                     if getattr(exc, "stops_run", False):
                         stop(str(exc))
@@ -140,9 +151,10 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
 
 
 def cleanup_partial_files(folder: Path) -> int:
-    """Remove temporary frame files a killed run left behind (finished frames are never temporary)."""
+    """Remove temporary frame files a killed run left behind (finished frames are never temporary):
+    io.atomic's `.<stem>.XXXXXXXX.exr.tmp`, whatever the folder's naming."""
     count = 0
-    for tmp in Path(folder).glob(".frame_*.exr.tmp"):
+    for tmp in Path(folder).glob(".*.exr.tmp"):
         try:
             tmp.unlink()
             count += 1

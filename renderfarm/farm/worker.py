@@ -45,7 +45,8 @@ def render_task_frame(scene: Any, task: FrameTask, out_dir: Path, mi: Any, varia
     disk_full_from = os.environ.get("RENDER_ANIM_TEST_DISK_FULL_FROM")
     if disk_full_from is not None and task.frame >= float(disk_full_from):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out_dir / "frame.exr"))
-    return render_frame(scene, task.frame, task.settings, out_dir / frame_filename(task.frame), mi, variant=variant, cache=cache,
+    path = out_dir / (task.filename or frame_filename(task.frame))
+    return render_frame(scene, task.frame, task.settings, path, mi, variant=variant, cache=cache,
                         motion_blur=task.motion_blur, shutter=task.shutter, base_seed=task.base_seed)
 
 

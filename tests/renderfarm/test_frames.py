@@ -1,4 +1,5 @@
-"""parse_frames: frame specs are values and half-open ranges start:stop[:step] (design.md)."""
+"""parse_frames: frame specs are values, half-open ranges start:stop[:step] (design.md) and inclusive
+ranges start-end[xstep]."""
 
 from __future__ import annotations
 
@@ -170,3 +171,80 @@ def test_a_frame_with_too_many_decimals_is_refused() -> None:
     with pytest.raises(RenderError, match="more than 9 decimals"):
         parse_frames("5e-324")
     assert parse_frames("0.123456789") == [0.123456789]
+
+
+# --- inclusive ranges start-end[xstep] (the farm managers' and fileseq's syntax) ------------------
+
+@pytest.mark.parametrize(("spec", "expected"), [
+    ("1-10", [float(k) for k in range(1, 11)]),  # both ends included
+    ("1-10x2", [1.0, 3.0, 5.0, 7.0, 9.0]),  # 10 is off the grid
+    ("1-10x3", [1.0, 4.0, 7.0, 10.0]),
+    ("0-23.5x0.5", [k / 2 for k in range(48)]),  # the swing cycle, 23.5 included
+    ("-5-5", [float(k) for k in range(-5, 6)]),
+    ("-10--2x2", [-10.0, -8.0, -6.0, -4.0, -2.0]),
+    ("-3", [-3.0]),
+    ("5-5", [5.0]),
+    ("10-1", [float(k) for k in range(10, 0, -1)]),  # counts down, as fileseq's 10-1
+    ("10-1x4", [10.0, 6.0, 2.0]),
+    ("5--3x2", [5.0, 3.0, 1.0, -1.0, -3.0]),
+    ("0-1x0.1", [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]),
+    ("0-0.3x0.1", [0.0, 0.1, 0.2, 0.3]),  # decimal: 0.3 is on the grid and included
+    (" 1 - 3 x 1 ", [1.0, 2.0, 3.0]),
+    ("1-10,20:30", [*(float(k) for k in range(1, 11)), *(float(k) for k in range(20, 30))]),
+    ("1-3,2:5,-1", [1.0, 2.0, 3.0, 4.0, -1.0]),  # duplicates removed across forms
+    ("1e-3", [0.001]),  # a number, not a range
+])
+def test_inclusive_ranges(spec: str, expected: list[float]) -> None:
+    frames = parse_frames(spec)
+    assert frames == expected
+    assert all(type(f) is float for f in frames)
+
+
+def test_inclusive_decimal_steps_are_exact() -> None:
+    frames = parse_frames("0-1x0.1")
+    assert frames[3] == 0.3 and frames[-1] == 1.0
+    assert parse_frames("0-99.9x0.1") == [float(Decimal(k) / 10) for k in range(1000)]
+    assert parse_frames("1-1.3x0.1") == [1.0, 1.1, 1.2, 1.3]
+
+
+@pytest.mark.parametrize(("spec", "message"), [
+    ("1-10x0", "step must not be 0"),
+    ("1-10x-1", "must be positive"),
+    (f"0-{MAX_FRAMES}", "more than"),  # MAX_FRAMES + 1 frames, both ends included
+    ("0-1x0.0000000001", "more than"),
+    ("0.1234567891-1", "more than 9 decimals"),
+    ("1-", "neither a frame nor a range"),
+    ("1-2-3", "neither a frame nor a range"),
+    ("1-10y2", "neither a frame nor a range"),
+    ("1-abc", "neither a frame nor a range"),
+    ("abc", "'abc' is not a number"),
+    ("1:2:3:4", "neither a frame nor"),
+])
+def test_bad_inclusive_specs_say_what_is_wrong(spec: str, message: str) -> None:
+    with pytest.raises(RenderError, match=message):
+        parse_frames(spec)
+
+
+@pytest.mark.parametrize("spec", ["abc", "1-", "1:2:3:4", "1-10y2"])
+def test_unknown_forms_show_both_syntaxes(spec: str) -> None:
+    with pytest.raises(RenderError) as info:
+        parse_frames(spec)
+    text = str(info.value)
+    assert "start-end[xstep] (1-10, 1-10x2)" in text and "start:stop[:step] (0:24:0.5)" in text
+
+
+def test_max_frames_inclusive_boundary() -> None:
+    assert len(parse_frames(f"1-{MAX_FRAMES}")) == MAX_FRAMES
+
+
+@settings(max_examples=100, deadline=None)
+@given(start=_DECIMALS, end=_DECIMALS, step=st.sampled_from(["0.1", "0.25", "0.5", "1", "2", "3", "0.3"]).map(Decimal))
+def test_inclusive_range_is_start_plus_k_step_to_end(start: Decimal, end: Decimal, step: Decimal) -> None:
+    frames = parse_frames(f"{start}-{end}x{step}")
+    signed = step if end >= start else -step
+    count = math.floor((end - start) / signed) + 1
+    assert frames == [float(start + k * signed) for k in range(count)]
+    assert frames[0] == float(start)
+    # inclusive: no frame beyond end, and one more step would pass it
+    last = start + (count - 1) * signed
+    assert (last <= end < last + step) if signed > 0 else (last - step < end <= last)
