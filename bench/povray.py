@@ -106,10 +106,11 @@ def frame_spec(count: int) -> str:
     return f"0:{count / 2!r}:0.5"
 
 
-def _frame_name(frame: float) -> str:
-    from renderfarm.farm.frames import frame_filename
+def _frame_exr(folder: Path, frame: float) -> Path:
+    """Frame `frame`'s EXR in the render-anim output folder `folder` (named as its job says)."""
+    from renderfarm.farm.jobfile import frame_file
 
-    return frame_filename(frame)
+    return frame_file(folder, frame)
 
 
 def _short_error(stderr: str) -> str:
@@ -206,7 +207,7 @@ def reference_frames(scene: Path, frames: list[float], size: int | None, integra
 
     spp = REF_SPP.get(integrator, 1024)
     folder = folder / f"{scene.stem}-{integrator}-{size or 'camera'}-{spp}"
-    if not all((folder / _frame_name(f)).exists() for f in frames):
+    if not all((_frame_exr(folder, f)).exists() for f in frames):
         spec = ",".join(repr(f) for f in frames)
         print(f"rendering {scene.stem} references {spec} ({integrator}, {spp} spp, once) ...", flush=True)
         sized = ["--resolution", f"{size}x{size}"] if size else []
@@ -216,7 +217,7 @@ def reference_frames(scene: Path, frames: list[float], size: int | None, integra
                            cwd=ROOT, capture_output=True, text=True)
         if r.returncode != 0:
             raise RuntimeError(_short_error(r.stderr))
-    return {f: read_exr(folder / _frame_name(f))[0][..., :3] for f in frames}
+    return {f: read_exr(_frame_exr(folder, f))[0][..., :3] for f in frames}
 
 
 def hdr_flip(reference: np.ndarray, test: np.ndarray) -> float:
@@ -262,8 +263,8 @@ def ours_run(row: Row, args: list[str], count: int, size: int, compared: list[fl
     try:
         row.seconds.append(wall / max(done, 1))
         if first:
-            got = {f: read_exr(out / _frame_name(f))[0][..., :3] for f in compared}
-            header = read_exr(out / _frame_name(compared[0]))[1]
+            got = {f: read_exr(_frame_exr(out, f))[0][..., :3] for f in compared}
+            header = read_exr(_frame_exr(out, compared[0]))[1]
             row.notes.append(f"{header.get('spp')} spp, depth {header.get('max_depth')}, "
                              + (f"denoised ({header.get('denoise_quality')})" if header.get("denoised") else "raw"))
             row.flip = float(np.mean([hdr_flip(refs[f], got[f]) for f in compared]))
@@ -276,7 +277,7 @@ def ours_run(row: Row, args: list[str], count: int, size: int, compared: list[fl
             lwall, ldone, lout, lroot = render_cli(larger, f"0:{larger_frames}", args)
             try:
                 row.larger_seconds_per_frame = lwall / max(ldone, 1)
-                row.larger_flip = hdr_flip(lref[0.0], read_exr(lout / _frame_name(0.0))[0][..., :3])
+                row.larger_flip = hdr_flip(lref[0.0], read_exr(_frame_exr(lout, 0.0))[0][..., :3])
             finally:
                 shutil.rmtree(lroot, ignore_errors=True)
         except (RuntimeError, subprocess.CalledProcessError) as err:

@@ -44,20 +44,21 @@ def references() -> dict[float, np.ndarray]:
     """The converged frames (RGB), rendered once and cached."""
     from renderfarm.io.exr import read_exr
 
-    missing = [f for f in REF_FRAMES if not (REF_DIR / _name(f)).exists()]
+    missing = [f for f in REF_FRAMES if not (_frame_exr(REF_DIR, f)).exists()]
     if missing:
         spec = ",".join(repr(f) for f in missing)
         print(f"rendering references {spec} at {REF_SPP} spp (once) ...", flush=True)
         subprocess.run([sys.executable, "-m", "renderfarm.cli", str(SWING), "--frames", spec, "--resolution",
                         f"{SIZE}x{SIZE}", "--spp", str(REF_SPP), "--no-denoise", "--workers", "1", "--threads", "2",
                         "--seed", "4242", "--out", str(REF_DIR), "--no-movie", "--quiet"], check=True, cwd=ROOT)
-    return {f: read_exr(REF_DIR / _name(f))[0][..., :3] for f in REF_FRAMES}
+    return {f: read_exr(_frame_exr(REF_DIR, f))[0][..., :3] for f in REF_FRAMES}
 
 
-def _name(frame: float) -> str:
-    from renderfarm.farm.frames import frame_filename
+def _frame_exr(folder: Path, frame: float) -> Path:
+    """Frame `frame`'s EXR in the render-anim output folder `folder` (named as its job says)."""
+    from renderfarm.farm.jobfile import frame_file
 
-    return frame_filename(frame)
+    return frame_file(folder, frame)
 
 
 def upsample(image: np.ndarray, size: int) -> np.ndarray:
@@ -135,9 +136,9 @@ def presets_table(frames: int, larger_frames: int) -> None:
     for name, p in PRESETS.items():
         spec = f"0:{frames / 2!r}:0.5"
         wall, done, out, root = render_cli(SWING, spec, ["--quality", name])
-        got = {f: read_exr(out / _name(f))[0][..., :3] for f in REF_FRAMES}
+        got = {f: read_exr(_frame_exr(out, f))[0][..., :3] for f in REF_FRAMES}
         e = errors(got, refs)
-        raw = errors({f: _raw_composited(out / _name(f)) for f in REF_FRAMES}, refs) if p.denoise else e
+        raw = errors({f: _raw_composited(_frame_exr(out, f)) for f in REF_FRAMES}, refs) if p.denoise else e
         shutil.rmtree(root)
         lwall, ldone, _, lroot = render_cli(LARGER, f"0:{larger_frames}", ["--quality", name])
         shutil.rmtree(lroot)

@@ -22,12 +22,13 @@ from typing import Any
 
 import bsdl
 from renderfarm.errors import RenderError
-from renderfarm.io.movie import MovieReport, MovieSettings
+from renderfarm.io.movie import MovieError, MovieReport, MovieSettings
 from renderfarm.io.stills import StillsReport
 from renderfarm.scene.translate import RenderSettings
 
 from .executor import Executor
 from .frames import parse_frames
+from .jobfile import JobRecord, frames_spec, read_job, render_command, settings_from_options, write_job
 from .manifest import Manifest
 from .policy import RecyclePolicy
 from .runner import FarmReport
@@ -92,6 +93,18 @@ class RenderJob:
     retries: int = 2  # of a frame whose worker died
     executor: ExecutorChoice = field(default_factory=LocalWorkers)
     movie: MovieSettings | None = field(default_factory=MovieSettings)  # None: no movie
+    # How the frame files are named (naming.FrameNaming; None: the legacy frame_+000012.000000).
+    naming: Any = None
+    # The folder's job file as this run leaves it (jobfile.JobRecord: settings, frame plan, movie
+    # settings); None: the one in the folder, else one describing this job (RenderJob.for_scene).
+    record: Any = None
+    restart: bool = False  # the job starts afresh in its folder: the manifest forgets its frames
+
+    def frame_naming(self):  # noqa: ANN201 - a naming.FrameNaming
+        """The naming the frames of this job get."""
+        from .naming import LEGACY_NAMING
+
+        return self.naming or LEGACY_NAMING
 
     @classmethod
     def for_scene(cls, scene: bsdl.Scene, settings: RenderSettings | None = None, *,
@@ -129,7 +142,8 @@ class JobReport:
     farm: FarmReport
     out: Path
     variant: str
-    movie: MovieReport | None = None
+    movie: MovieReport | None = None  # the movie (or a single-frame job's still) written or up to date
+    movie_error: str | None = None  # why no movie was made (frames of the plan are missing)
 
 
 def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
@@ -152,6 +166,7 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
         emit("warning", {"message": choice.warning, "source": "backend"})
     with output_lock(job.out):  # from before the manifest is read to the end, movie included
         manifest = _open_manifest(job)
+        record = _job_record(job)
         from .runner import cleanup_partial_files
 
         cleanup_partial_files(job.out)
@@ -161,6 +176,10 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
             # imported here first would make them spawn instead (measured: about 3x the cost of
             # the check itself on a small job) and they boot while this runs.
             _check_first_frame(job, choice, first)
+            # Before any frame: an interrupted first run still remembers its settings.
+            write_job(job.out, record)
+            emit("start", {"scene": str(job.scene_path), "out": str(job.out), "frames": len(job.frames),
+                           "variant": choice.variant, "job": record.to_json()})
             report = _render_frames(job, choice, manifest, executor, pose_cache, first, emit)
         finally:
             executor.shutdown()
@@ -169,11 +188,58 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
             cleanup_partial_files(job.out)
         emit("rendered", {"report": report, "out": job.out})
         result = JobReport(report, job.out, choice.variant)
-        done = [] if job.movie is None or report.stopped else manifest.done_frames()
-        if done:
-            result.movie = assemble_movie(job.out, job.movie, done=done)
-            emit("movie", {"report": result.movie})
+        if job.movie is not None and not report.stopped:
+            try:
+                result.movie = make_movie(job.out, record, job.movie, manifest)
+            except MovieError as err:  # a gap in the plan (a failed frame): said, never hidden
+                result.movie_error = str(err)
+            else:
+                emit("movie", {"report": result.movie})
+        write_job(job.out, record)
     return result
+
+
+def job_for_record(record: JobRecord, scene: bsdl.Scene, out: Path, frames: list[float] | None = None,
+                   **options: Any) -> RenderJob:
+    """The RenderJob that renders `frames` (default: the whole plan) of the job `record`
+    describes, into `out`, with the job's settings; `options` are RenderJob's other fields
+    (executor, force, retries, movie, ...)."""
+    from .jobfile import render_settings
+
+    settings, variant, seed, motion_blur, shutter = render_settings(record.settings)
+    plan = record.plan() if frames is None else frames
+    return RenderJob(scene, Path(record.scene), tuple(plan), Path(out), settings, variant, record.preprocessor, seed,
+                     motion_blur, shutter, naming=record.naming, record=record, **options)
+
+
+def record_for_job(job: RenderJob) -> JobRecord:
+    """The job file that describes `job` (a job built in code rather than from a job file): its
+    settings as rendered, its frames as the plan, its movie settings."""
+    s = job.settings
+    settings = settings_from_options({
+        "quality": None, "resolution": s.resolution, "spp": s.spp, "max_depth": s.max_depth, "denoise": s.denoise,
+        "denoise_quality": s.denoise_quality, "time_limit": s.time_limit, "seed": job.base_seed,
+        "motion_blur": job.motion_blur, "shutter": job.shutter, "compat": s.compat, "integrator": s.integrator,
+        "variant": job.variant, "view": s.view})
+    settings["resolution_scale"] = s.resolution_scale  # no preset names it
+    movie = job.movie or MovieSettings()
+    return JobRecord(scene=str(job.scene_path.resolve()), settings=settings,
+                     movie={"fps": movie.fps, "format": movie.format, "exposure": movie.exposure},
+                     frames=[frames_spec(list(job.frames))], naming=job.frame_naming(), preprocessor=job.preprocessor)
+
+
+def _job_record(job: RenderJob) -> JobRecord:
+    """The job file this run leaves: the job's own (the CLI's, built from the folder's), or one
+    describing the job, which extends the folder's plan when both describe the same sequence."""
+    if job.record is not None:
+        return job.record
+    record = record_for_job(job)
+    existing = None if job.restart else read_job(job.out)
+    if existing is not None and (existing.scene, existing.settings, existing.naming) == (
+            record.scene, record.settings, record.naming):
+        record.frames = existing.with_frames(record.frames[0]).frames
+        record.created, record.made_movie = existing.created, existing.made_movie
+    return record
 
 
 def _first_pose(job: RenderJob, pose_cache: dict):  # noqa: ANN202 - a PosedScene
@@ -196,6 +262,12 @@ def _check_first_frame(job: RenderJob, choice, first) -> None:  # noqa: ANN001 -
     from renderfarm.frame.render import frame_settings
 
     settings = frame_settings(job.scene, job.frames[0], job.settings, choice.variant, job.base_seed)
+    if settings.denoise:
+        # Checked while the workers start up (the import loads OIDN, ~0.1 s), before any frame
+        # is handed out and before the job file records a job that cannot run.
+        from renderfarm.frame.denoise import check_available
+
+        check_available()
     try:
         if settings.integrator == "whitted":
             _check_whitted_frame(choice, first)
@@ -243,6 +315,8 @@ def _open_manifest(job: RenderJob) -> Manifest:
             raise RenderError(f"{job.out} holds frames rendered from {manifest.recorded_scene}, not {manifest.scene}; "
                               f"render into another --out, or add --force to start the folder afresh")
         manifest.forget_all()
+    elif job.restart and manifest.frames:
+        manifest.forget_all()  # new settings: the old frames are no longer the job's
     return manifest
 
 
@@ -270,7 +344,6 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict
         emit("executor", {"kind": "dask", "where": spec.address or f"local:{spec.local_workers}",
                           "dashboard": executor.dashboard_link})
         return executor
-    from .frames import frame_filename
     from .local import LocalExecutor, default_workers
 
     count = spec.workers or default_workers(spec.threads)
@@ -278,7 +351,7 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict
                              recycle_growth=spec.recycle.growth_bytes, frame_timeout=spec.frame_timeout)
     # Frames already recorded as done probably need no worker at all.
     unrecorded = sum(1 for f in job.frames
-                     if getattr(manifest.frames.get(frame_filename(f)), "status", None) != "done")
+                     if getattr(manifest.frames.get(job.frame_naming().filename(f)), "status", None) != "done")
     executor.prestart(count if job.force else min(count, unrecorded))
     return executor
 
@@ -286,31 +359,37 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict
 def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executor, pose_cache: dict,  # noqa: ANN001
                    first, emit: EventSink) -> FarmReport:  # noqa: ANN001 - first: the first frame's PosedScene
     from renderfarm.scene.translate import fallback_warnings
-    from renderfarm.versions import versions
 
     from .messages import FrameTask
-    from .runner import frame_fingerprints, run
+    from .runner import run
 
     settings = job.settings
-    run_fp = {"variant": choice.variant, "motion_blur": job.motion_blur,
-              "shutter": job.shutter if job.motion_blur > 1 else None, "versions": versions()}
-    fingerprints = frame_fingerprints(job.scene, list(job.frames), settings, choice.variant, job.base_seed, run_fp,
-                                      pose_cache)
+    fingerprints = job_fingerprints(job, choice.variant, pose_cache)
     for warning in fallback_warnings(first, settings.integrator):
         emit("warning", {"message": warning, "source": "materials"})
-    if settings.denoise:
-        # Checked while the workers start up (the import loads OIDN, ~0.1 s), before any frame
-        # is handed out.
-        from renderfarm.frame.denoise import check_available
-
-        check_available()
     out_abs = str(job.out.resolve())
+    naming = job.frame_naming()
 
     def task(f: float) -> FrameTask:
-        return FrameTask(f, out_abs, settings, job.motion_blur, job.shutter, job.base_seed)
+        return FrameTask(f, out_abs, settings, job.motion_blur, job.shutter, job.base_seed, filename=naming.filename(f))
 
     return run(list(job.frames), fingerprints, manifest, executor, task, force=job.force, retries=job.retries,
-               on_event=emit)
+               on_event=emit, naming=naming)
+
+
+def job_fingerprints(job: RenderJob, variant: str, pose_cache: dict | None = None,
+                     frames: list[float] | None = None):  # noqa: ANN201 - a runner.FrameFingerprints
+    """Each frame's fingerprint (of `frames`, default the job's) as a run of `job` on `variant`
+    (the resolved Mitsuba variant) records it: what decides whether a frame on disk is current.
+    Computed lazily, as they are asked for (runner.FrameFingerprints)."""
+    from renderfarm.versions import versions
+
+    from .runner import frame_fingerprints
+
+    run_fp = {"variant": variant, "motion_blur": job.motion_blur,
+              "shutter": job.shutter if job.motion_blur > 1 else None, "versions": versions()}
+    return frame_fingerprints(job.scene, list(job.frames if frames is None else frames), job.settings, variant,
+                              job.base_seed, run_fp, pose_cache)
 
 
 def _done_frames(out: Path, frames: list[float] | None = None) -> list[tuple[float, Path]]:
@@ -325,32 +404,92 @@ def _done_frames(out: Path, frames: list[float] | None = None) -> list[tuple[flo
     return done
 
 
-def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None, *,
-                   done: list[tuple[float, Path]] | None = None) -> MovieReport:
-    """The movie of the finished frames of the output folder `out` (by default every frame its
-    manifest records as done), written beside it as <out>.<format> unless `path` is given, shown
-    through settings.view (None: the view the frames' EXR headers record)."""
-    from renderfarm.io.movie import assemble
+def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None) -> MovieReport:
+    """(Re)assemble the movie of output folder `out` from its job's frame plan (a folder made
+    before job files: every frame its manifest records as done), written beside it as
+    <out>.<format> unless `path` is given; always encoded (run_job re-encodes only on change).
+    `settings` None: the job's movie settings; given for the job's own movie, they become the
+    job's (a later render keeps them)."""
+    record = read_job(out)
+    if record is None:
+        from renderfarm.io.movie import assemble
 
-    settings = settings or MovieSettings()
-    done = _done_frames(out) if done is None else done
-    movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
-    return assemble(done, movie, settings)
+        settings = settings or MovieSettings()
+        movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
+        return assemble(_done_frames(out), movie, settings)
+    if settings is None:
+        settings = MovieSettings(**record.movie)
+    elif path is None:
+        record.movie = {"fps": settings.fps, "format": settings.format, "exposure": settings.exposure}
+    report = make_movie(out, record, settings, Manifest(out), path, reuse=False)
+    if path is None:
+        write_job(out, record)
+    return report
+
+
+def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: Manifest,
+               path: str | Path | None = None, *, reuse: bool = True) -> MovieReport:
+    """The job's movie from its frame plan: every frame of the plan, in frame order; a frame of
+    the plan that is not done is a gap named in a MovieError (unless settings.allow_gaps: then
+    noted), never a changed step. A one-frame job gets a PNG still beside its EXR (tone-mapped as
+    a movie frame) instead of a one-frame movie. With `reuse`, the movie is not encoded again when
+    nothing it is made from changed (its frames' files and fingerprints, the movie settings, the
+    target): record.made_movie remembers what it was made from."""
+    import hashlib
+    import json
+    from dataclasses import asdict, replace
+
+    from renderfarm.io.movie import MovieReport, assemble
+    from renderfarm.io.stills import write_still
+
+    plan = record.plan()
+    done = dict(manifest.done_frames())
+    present = [(f, done[f]) for f in plan if f in done]
+    missing = [f for f in plan if f not in done]
+    if not present:
+        raise MovieError(f"{out}: none of the job's {len(plan)} frame(s) is finished: no movie")
+    if missing:
+        shown = ", ".join(f"{f:g}" for f in missing[:10]) + (f", ... ({len(missing)} in all)" if len(missing) > 10
+                                                              else "")
+        gap = f"{len(missing)} frame(s) of the job are missing: {shown}"
+        if not settings.allow_gaps:
+            raise MovieError(f"no movie: {gap}; render them with `{render_command(record.scene, out, missing)}`, "
+                             "or allow gaps (--allow-gaps) to make the movie without them")
+    still = len(plan) == 1
+    target = Path(path) if path else (present[0][1].with_suffix(".png") if still
+                                       else out.parent / f"{out.name}.{settings.format}")
+    sources = [(f, str(p), getattr(manifest.frames.get(p.name), "fingerprint", None), p.stat().st_size,
+                p.stat().st_mtime_ns) for f, p in present]
+    digest = hashlib.sha256(json.dumps([sources, asdict(settings), str(target)]).encode()).hexdigest()[:24]
+    made = record.made_movie or {}
+    if reuse and made.get("digest") == digest and target.exists() and "report" in made:
+        report = MovieReport(**{**made["report"], "path": target})
+        report.notes = ["nothing changed since it was made: not encoded again"]
+        return report
+    if still:
+        view = write_still(present[0][1], target, view=settings.view, exposure=settings.exposure)
+        report = MovieReport(target, 1, 1, settings.fps, view=view, still=True)
+    else:
+        # Gaps are the plan's to find (above): the step between present frames says nothing.
+        report = assemble(present, target, replace(settings, allow_gaps=True), plan_checked=True)
+        if missing:
+            report.notes.insert(0, f"{gap}; the movie goes straight from each frame to the next one present")
+    record.made_movie = {"path": str(target), "digest": digest,
+                         "report": {k: v for k, v in asdict(report).items() if k not in ("path", "notes")}}
+    return report
 
 
 def export_stills(out: Path, dest: str | Path | None = None, *, frames: list[float] | None = None,
                   view: str | None = None, exposure: float = 0.0, max_size: int | None = None) -> StillsReport:
     """PNG stills of the finished frames of the output folder `out` (all, or those of `frames`),
-    one <frame stem>.png each in `dest` (default: <out>-stills beside `out`, <out>-thumbnails
+    one <EXR name>.png each in `dest` (default: <out>-stills beside `out`, <out>-thumbnails
     with `max_size`), through `view` (None: each frame's recorded view); with `max_size` they
     are thumbnails of at most that many pixels on the longer side."""
     from renderfarm.io.stills import write_stills
 
-    from .frames import frame_stem
-
     done = _done_frames(out, frames)
     folder = Path(dest) if dest else out.parent / f"{out.name}-{'stills' if max_size is None else 'thumbnails'}"
     folder.mkdir(parents=True, exist_ok=True)
-    return write_stills([(exr, folder / f"{frame_stem(f)}.png") for f, exr in done], view=view, exposure=exposure,
+    return write_stills([(exr, folder / f"{exr.stem}.png") for _, exr in done], view=view, exposure=exposure,
                         max_size=max_size)
 

@@ -93,6 +93,7 @@ class MovieReport:
     duplicated: int = 1
     view: str = DEFAULT_VIEW
     notes: list[str] = field(default_factory=list)
+    still: bool = False  # a one-frame job's PNG still instead of a movie
 
 
 def ffmpeg_exe() -> str:
@@ -233,7 +234,7 @@ def _frames_written(fh: IO[bytes]) -> int | None:
 
 
 def _check_frames(frames: list[tuple[float, Path]], settings: MovieSettings,
-                  expected_step: float | None, notes: list[str]) -> list[tuple[float, Path]]:
+                  expected_step: float | None, notes: list[str], *, infer: bool = True) -> list[tuple[float, Path]]:
     """Sort by frame value; reject duplicates, and gaps unless allowed (then note them)."""
     if not frames:
         raise MovieError("no frames to make a movie from")
@@ -250,9 +251,11 @@ def _check_frames(frames: list[tuple[float, Path]], settings: MovieSettings,
             raise MovieError(f"expected_step must be a positive number, got {expected_step!r}")
         step: float | None = float(expected_step)
         how = "step"
-    else:
+    elif infer:
         step = infer_step(values)
         how = "inferred step"
+    else:
+        return ordered
     if step is None:
         return ordered
     missing, count, off_grid = find_gaps(values, step)
@@ -269,7 +272,7 @@ def _check_frames(frames: list[tuple[float, Path]], settings: MovieSettings,
 
 
 def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSettings,
-             expected_step: float | None = None) -> MovieReport:
+             expected_step: float | None = None, *, plan_checked: bool = False) -> MovieReport:
     """Encode (frame value, EXR path) pairs, in any order, into `out_path` as settings say.
 
     Frames are sorted by value. With `expected_step` (the step of the rendered sequence) every
@@ -277,10 +280,12 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
     as the most common difference. A gap raises MovieError naming the missing frames unless
     settings.allow_gaps (then it is noted). All frames must have the same size. The file is
     written to a temporary name in the same folder and renamed when complete, so an existing
-    movie is replaced only by a finished new one; on failure MovieError quotes ffmpeg's stderr."""
+    movie is replaced only by a finished new one; on failure MovieError quotes ffmpeg's stderr.
+    `plan_checked`: the caller has checked the frames against its frame plan (gaps included), so
+    no step is inferred from them."""
     out_path = Path(out_path)
     notes: list[str] = []
-    ordered = _check_frames(frames, settings, expected_step, notes)
+    ordered = _check_frames(frames, settings, expected_step, notes, infer=not plan_checked)
     if out_path.is_dir():
         raise MovieError(f"movie output {out_path} is a folder")
     if out_path.suffix.lower().lstrip(".") not in ({"mp4"} if settings.format == "mp4" else {"mpg", "mpeg"}):

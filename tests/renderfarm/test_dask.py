@@ -17,7 +17,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from renderfarm.farm.frames import frame_filename  # noqa: E402
+from renderfarm.farm.jobfile import frame_file  # noqa: E402
 from renderfarm.farm.manifest import Manifest  # noqa: E402
 from renderfarm.io.exr import read_exr  # noqa: E402
 
@@ -99,8 +99,8 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
 
 def _same_pixels(a: Path, b: Path, frames: list[float]) -> None:
     for f in frames:
-        image_a, header_a = read_exr(a / frame_filename(f))
-        image_b, header_b = read_exr(b / frame_filename(f))
+        image_a, header_a = read_exr(frame_file(a, f))
+        image_b, header_b = read_exr(frame_file(b, f))
         assert np.array_equal(image_a, image_b), f"frame {f} differs"
         assert header_a["seed"] == header_b["seed"]
 
@@ -133,7 +133,7 @@ def test_the_whitted_integrator_renders_on_dask_as_it_does_locally(tmp_path: Pat
     r = cli(str(scene), *args, "--scheduler", cluster["address"], "--out", str(remote))
     assert r.returncode == 0, r.stderr
     _same_pixels(local, remote, [0.0, 1.0])
-    assert read_exr(remote / frame_filename(1.0))[1]["integrator"] == "whitted"
+    assert read_exr(frame_file(remote, 1.0))[1]["integrator"] == "whitted"
 
 
 def test_a_killed_dask_worker_costs_nothing(tmp_path: Path, cluster: dict) -> None:
@@ -164,9 +164,9 @@ def test_a_killed_dask_worker_costs_nothing(tmp_path: Path, cluster: dict) -> No
     summary = events[-1]
     assert done_at_kill < 24  # the kill happened while frames were outstanding
     assert sorted(summary["rendered"]) == [float(f) for f in range(24)] and not summary["failed"]
-    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in range(24))
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_file(out, f).name for f in range(24))
     for f in range(24):
-        read_exr(out / frame_filename(f))
+        read_exr(frame_file(out, f))
 
 
 def test_local_cluster(tmp_path: Path) -> None:
@@ -196,8 +196,8 @@ def test_a_frame_that_kills_every_worker_is_reported(tmp_path: Path) -> None:
                         "--cluster", "local:2", "--out", str(out), "--no-movie"], capture_output=True, text=True,
                        timeout=300, env=env)
     assert r.returncode == 1, r.stderr
-    assert "1 frame(s) failed: 2.0" in r.stderr and "KilledWorker" in r.stderr
-    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
+    assert "1 frame(s) failed: 2" in r.stderr and "KilledWorker" in r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_file(out, f).name for f in (0.0, 1.0, 3.0))
 
 
 def test_a_worker_with_other_versions_is_refused() -> None:
@@ -254,6 +254,6 @@ def test_a_hung_frame_on_dask_restarts_its_worker_and_fails_after_the_retries(tm
                         "--cluster", "local:1", "--frame-timeout", "1.5", "--retries", "1", "--out", str(out),
                         "--no-movie"], capture_output=True, text=True, timeout=240, env=env)
     assert r.returncode == 1, r.stderr
-    assert "1 frame(s) failed: 1.0" in r.stderr
+    assert "1 frame(s) failed: 1" in r.stderr
     assert "frame 1 ran for more than 1.5 s (the frame timeout) on 2 worker(s), each restarted" in r.stderr
-    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 2.0))
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_file(out, f).name for f in (0.0, 2.0))

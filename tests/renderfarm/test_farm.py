@@ -16,6 +16,7 @@ import pytest
 
 from bsdl.parser import parse
 from renderfarm.farm.frames import frame_filename
+from renderfarm.farm.jobfile import read_job
 from renderfarm.farm.local import LocalExecutor
 from renderfarm.farm.manifest import Manifest
 from renderfarm.farm.messages import FrameTask, WorkerSetup
@@ -40,6 +41,13 @@ def write_scene(folder: Path, dx: str = "4") -> Path:
     return path
 
 
+def frame_file(out: Path, frame: float) -> str:
+    """The file name frame `frame` has in the folder `out`: its job file's naming, the legacy one
+    in a folder runner.run rendered into without a job."""
+    record = read_job(out)
+    return frame_filename(frame) if record is None else record.naming.filename(frame)
+
+
 def cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "renderfarm.cli", *args], capture_output=True, text=True,
                           timeout=timeout)
@@ -51,16 +59,18 @@ def test_render_sequence_manifest_and_resume(tmp_path: Path) -> None:
     r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "4", "--workers", "2", "--out", str(out), "--no-movie")
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
-    assert names == sorted(frame_filename(k * 0.5) for k in range(8))
+    assert names == sorted(frame_file(out, k * 0.5) for k in range(8))
     manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["frames"]) == 8 and all(f["status"] == "done" for f in manifest["frames"].values())
-    image, header = read_exr(out / frame_filename(1.5))
+    image, header = read_exr(out / frame_file(out, 1.5))
     assert image.shape == (32, 32, 4) and header["frame"] == 1.5 and header["spp"] == 4
     # Second run: nothing to do.
     r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "4", "--out", str(out), "--no-movie")
     assert r.returncode == 0 and "0 rendered, 8 skipped" in r.stdout + r.stderr
-    # Changed settings make every frame stale.
+    # Changed settings would mix two in one sequence: refused; --force makes every frame stale.
     r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "2", "--out", str(out), "--no-movie")
+    assert r.returncode == 2 and "--spp: the job has 4, this run asks for 2" in r.stderr
+    r = cli(str(scene), "--frames", "0:4:0.5", "--spp", "2", "--out", str(out), "--no-movie", "--force")
     assert "8 rendered, 0 skipped" in r.stdout + r.stderr
 
 
@@ -80,11 +90,11 @@ def test_rerendering_a_range_gives_the_same_pixels(tmp_path: Path) -> None:
     scene = write_scene(tmp_path)
     out = tmp_path / "out"
     assert cli(str(scene), "--frames", "0:4", "--spp", "4", "--out", str(out), "--no-movie").returncode == 0
-    before = {f: read_exr(out / frame_filename(f))[0] for f in (1.0, 2.0)}
+    before = {f: read_exr(out / frame_file(out, f))[0] for f in (1.0, 2.0)}
     r = cli(str(scene), "--frames", "1:3", "--spp", "4", "--out", str(out), "--no-movie", "--force")
     assert r.returncode == 0 and "2 rendered" in r.stdout + r.stderr
     for f, image in before.items():
-        assert np.array_equal(read_exr(out / frame_filename(f))[0], image)
+        assert np.array_equal(read_exr(out / frame_file(out, f))[0], image)
 
 
 def test_interrupted_run_resumes_with_the_missing_frames(tmp_path: Path) -> None:
@@ -152,7 +162,7 @@ def test_a_killed_worker_costs_only_its_frame(tmp_path: Path) -> None:
     report, out = run_in_process(tmp_path, frames, RenderSettings(spp=64, resolution=(64, 64)), 2, watch)
     assert killed and report.retried >= 1
     assert not report.failed and sorted(report.rendered) == frames
-    assert all((out / frame_filename(f)).exists() for f in frames)
+    assert all((out / frame_file(out, f)).exists() for f in frames)
 
 
 def test_a_dead_worker_hands_back_its_prefetched_frames(tmp_path: Path) -> None:
@@ -203,9 +213,9 @@ def test_a_frame_that_always_kills_its_worker_is_reported(tmp_path: Path, monkey
                         "--out", str(out), "--no-movie", "--retries", "1"], capture_output=True, text=True,
                        timeout=300, env=env)
     assert r.returncode == 1
-    assert "1 frame(s) failed: 2.0" in r.stderr
-    assert f"--frames 2.0 --out {out}" in r.stderr
-    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
+    assert "1 frame(s) failed: 2" in r.stderr
+    assert f"--frames 2 --out {out}" in r.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_file(out, f) for f in (0.0, 1.0, 3.0))
 
 
 def test_bad_scene_fails_before_any_worker_starts(tmp_path: Path) -> None:
@@ -302,7 +312,7 @@ def test_a_second_render_into_a_busy_folder_stops_at_once(tmp_path: Path) -> Non
         holder.wait()
     r = cli(str(scene), "--frames", "0:2", "--spp", "2", "--out", str(out), "--no-movie")
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.glob("*.exr")) == [frame_filename(0.0), frame_filename(1.0)]
+    assert sorted(p.name for p in out.glob("*.exr")) == [frame_file(out, 0.0), frame_file(out, 1.0)]
 
 
 def test_killing_the_main_process_takes_its_workers_along(tmp_path: Path) -> None:
@@ -329,7 +339,8 @@ def test_killing_the_main_process_takes_its_workers_along(tmp_path: Path) -> Non
         workers = {p for p in workers if _proc_state(p) not in ("gone", "Z")}
         time.sleep(0.05)
     assert not workers, f"workers {workers} outlived their main process"
-    r = cli(str(scene), "--frames", "0:2", "--spp", "4", "--resolution", "96x96", "--out", str(out), "--no-movie")
+    r = cli(str(scene), "--frames", "0:2", "--spp", "4", "--resolution", "96x96", "--out", str(out), "--no-movie",
+            "--force")  # other settings than the killed job's
     assert r.returncode == 0, r.stderr
     assert not list(out.glob(".*.tmp")) and len(list(out.glob("*.exr"))) == 2
 
@@ -397,9 +408,9 @@ def test_a_hung_frame_is_killed_after_the_frame_timeout_and_retried(tmp_path: Pa
                         "--workers", "2", "--frame-timeout", "1.5", "--retries", "1", "--out", str(out), "--no-movie"],
                        capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 1, r.stderr
-    assert "1 frame(s) failed: 2.0" in r.stderr
+    assert "1 frame(s) failed: 2" in r.stderr
     assert "frame 2 ran for more than 1.5 s (the frame timeout); its worker" in r.stderr and "retrying" in r.stderr
-    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_filename(f) for f in (0.0, 1.0, 3.0))
+    assert sorted(p.name for p in out.glob("*.exr")) == sorted(frame_file(out, f) for f in (0.0, 1.0, 3.0))
     assert time.monotonic() - started < 60
 
 

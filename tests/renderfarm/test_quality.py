@@ -14,7 +14,7 @@ import pytest
 from bsdl.parser import parse
 from bsdl.pose import pose
 from materials import srgb_to_linear
-from renderfarm.farm.frames import frame_filename
+from renderfarm.farm.jobfile import frame_file
 from renderfarm.frame.quality import DEFAULT_PRESET, PRESETS, resolve_quality
 from renderfarm.frame.render import render_posed
 from renderfarm.io.exr import read_exr, write_exr
@@ -65,14 +65,14 @@ def test_a_preset_sets_size_samples_and_denoising_and_options_override_it(scene_
     out = tmp_path / "preview"
     r = cli(str(scene_file), "--frames", "1", "--quality", "preview", "--out", str(out), "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    image, header = read_exr(out / frame_filename(1.0))
+    image, header = read_exr(frame_file(out, 1.0))
     assert image.shape == (8, 10, 4)  # a quarter of 40x32
     assert header["spp"] == 4 and header["max_depth"] == 3 and header["denoised"] == 0
     out = tmp_path / "draft"
     r = cli(str(scene_file), "--frames", "1", "--quality", "draft", "--spp", "2", "--no-denoise",
             "--out", str(out), "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    image, header = read_exr(out / frame_filename(1.0))
+    image, header = read_exr(frame_file(out, 1.0))
     assert image.shape == (16, 20, 4) and header["spp"] == 2 and header["max_depth"] == 4
     assert header["denoised"] == 0
 
@@ -85,7 +85,7 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
             "--no-movie", "--quiet", "--denoise")
     r = cli(*args)  # with the default preset's model
     assert r.returncode == 0, r.stderr
-    path = out / frame_filename(1.0)
+    path = frame_file(out, 1.0)
     final, header = read_exr(path)
     raw, _ = read_exr(path, "raw")
     albedo, _ = read_exr(path, "albedo")
@@ -104,7 +104,7 @@ def test_denoised_frames_keep_raw_albedo_and_normal_and_rerender_identically(sce
     r = cli(*args[:2], "1", "--spp", "512", "--resolution", "160x128", "--no-denoise", "--out", str(tmp_path / "ref"),
             "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    reference, _ = read_exr(tmp_path / "ref" / frame_filename(1.0))
+    reference, _ = read_exr(frame_file(tmp_path / "ref", 1.0))
     raw_composited = raw[..., :3] + (1 - raw[..., 3:]) * background
     error_raw = np.abs(raw_composited - reference[..., :3]).mean()
     error_denoised = np.abs(final[..., :3] - reference[..., :3]).mean()
@@ -164,8 +164,8 @@ def test_the_time_limit_and_samples_taken_are_recorded(scene_file: Path, tmp_pat
     r = cli(str(scene_file), "--frames", "0", "--spp", "1", "--time-limit", "0.5", "--no-denoise",
             "--resolution", "16x16", "--out", str(out), "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    record = json.loads((out / "manifest.json").read_text())["frames"][frame_filename(0.0)]
-    _, header = read_exr(out / frame_filename(0.0))
+    record = json.loads((out / "manifest.json").read_text())["frames"][frame_file(out, 0.0).name]
+    _, header = read_exr(frame_file(out, 0.0))
     assert record["time_limit"] == 0.5 and record["spp"] == header["spp_taken"] == header["passes"] >= 2
     assert header["time_limit"] == 0.5
 
@@ -178,7 +178,7 @@ def test_golden_checks_of_denoised_renders_compare_the_raw_layer(scene_file: Pat
     assert r.returncode == 0, r.stderr
     meta = json.loads((golden / "golden.json").read_text())
     assert meta["settings"]["denoise"] is True
-    stored, header = read_exr(golden / frame_filename(1.0))
+    stored, header = read_exr(frame_file(golden, 1.0))
     assert header["layer"] == "raw" and stored.shape == (24, 24, 4)
     r = cli("check", str(scene_file), "--golden", str(golden))
     assert r.returncode == 0, r.stdout + r.stderr

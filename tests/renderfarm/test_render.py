@@ -210,7 +210,7 @@ def test_scalar_backend_renders_in_a_fresh_process(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "renderfarm.cli", "render", str(path), "--variant", "scalar_rgb",
                         "--spp", "2", "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    image, header = read_exr(tmp_path / "out" / frame_filename(0.0))
+    image, header = read_exr(tmp_path / "out" / "s.0000.exr")
     assert header["variant"] == "scalar_rgb"
     assert image[..., 3].max() > 0.5
 

@@ -180,7 +180,7 @@ def test_render_view_movie_override_and_stills_from_the_command_line(tmp_path: P
             "--workers", "1", "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert "view booga" in r.stdout
-    assert read_exr(out / frame_filename(1.0))[1]["view"] == "booga"
+    assert read_exr(out / "scene.0001.exr")[1]["view"] == "booga"
     # The movie command follows the headers unless --view says otherwise.
     r = cli("movie", str(out))
     assert r.returncode == 0 and "view booga" in r.stdout, r.stderr
@@ -189,22 +189,22 @@ def test_render_view_movie_override_and_stills_from_the_command_line(tmp_path: P
     # Stills: the exact bytes; thumbnails fit the size asked for.
     r = cli("stills", str(out), "--frames", "1")
     assert r.returncode == 0 and "1 still(s)" in r.stdout and "1 booga" in r.stdout, r.stderr
-    rgb = read_exr(out / frame_filename(1.0))[0][..., :3]
-    still = tmp_path / "out-stills" / f"{frame_stem(1.0)}.png"
+    rgb = read_exr(out / "scene.0001.exr")[0][..., :3]
+    still = tmp_path / "out-stills" / "scene.0001.png"
     assert np.array_equal(decode(still, 32, 24)[0], booga_bytes(rgb))
     r = cli("stills", str(out), "--thumbnail", "8", "--view", "srgb")
     assert r.returncode == 0 and "2 still(s)" in r.stdout and "2 srgb" in r.stdout, r.stderr
-    assert decode(tmp_path / "out-thumbnails" / f"{frame_stem(0.0)}.png", 8, 6).shape == (1, 6, 8, 3)
+    assert decode(tmp_path / "out-thumbnails" / "scene.0000.png", 8, 6).shape == (1, 6, 8, 3)
     # Without --view a path-traced render is sRGB; bad input is a message, not a traceback.
     r = cli(str(scene), "--frames", "0", "--spp", "1", "--no-denoise", "--resolution", "8x8", "--workers", "1",
             "--out", str(tmp_path / "plain"), "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    assert read_exr(tmp_path / "plain" / frame_filename(0.0))[1]["view"] == "srgb"
+    assert read_exr(tmp_path / "plain" / "scene.0000.exr")[1]["view"] == "srgb"
     # ... and the original's shading is shown the original's way.
     r = cli(str(scene), "--frames", "0", "--integrator", "whitted", "--spp", "1", "--resolution", "8x8",
             "--workers", "1", "--out", str(tmp_path / "whitted"), "--no-movie", "--quiet")
     assert r.returncode == 0, r.stderr
-    assert read_exr(tmp_path / "whitted" / frame_filename(0.0))[1]["view"] == "booga"
+    assert read_exr(tmp_path / "whitted" / "scene.0000.exr")[1]["view"] == "booga"
     r = cli("stills", str(out), "--frames", "7")
     assert r.returncode == 2 and "no finished frames" in r.stderr and "Traceback" not in r.stderr
     r = cli("movie", str(out), "--view", "aces")
