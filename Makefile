@@ -16,6 +16,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	$(BIN)/pip install --quiet 'karellen-llvm-core>=17' || echo "warning: karellen-llvm-core not installed; the scalar backend will be used"
+	# Chromium and its driver for the viewer's browser test (it skips without them): installed only
+	# where apt-get runs as root; elsewhere a note, and setup goes on.
+	command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+		(command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && apt-get install -y -q chromium chromium-driver >/dev/null) || \
+		echo "note: chromium/chromedriver not installed; the viewer's browser test will skip (Debian: apt-get install chromium chromium-driver)"
 	# wheel-axle creates libLLVM's symlinks the first time Python starts in the venv.
 	$(BIN)/python -c pass
 	touch $(STAMP)

@@ -3,6 +3,7 @@ and maps its report to an exit status. No rendering logic here: each command cal
 
 from __future__ import annotations
 
+import difflib
 import functools
 import json
 import sys
@@ -13,6 +14,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import click
+from click.core import ParameterSource
 
 import bsdl
 from bsdl.info import summarize
@@ -84,8 +86,20 @@ class _DefaultRender(click.Group):
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         if args and args[0] not in self.commands and not args[0].startswith("-"):
+            if not _looks_like_scene(args[0]):
+                # `render-anim inof x.bsdl3` is a mistyped command, not a scene called "inof".
+                close = difflib.get_close_matches(args[0], list(self.commands), n=1)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                ctx.fail(f"No such command {args[0]!r}.{hint} (A scene file to render must exist; "
+                         f"commands: {', '.join(sorted(self.commands))}.)")
             args = ["render", *args]
         return super().parse_args(ctx, args)
+
+
+def _looks_like_scene(arg: str) -> bool:
+    """A first argument that is a scene for the implicit `render`: an existing path, or a name
+    with a file suffix or a folder in it (a missing scene then gets render's own error)."""
+    return Path(arg).exists() or "/" in arg or Path(arg).suffix != ""
 
 
 @click.group(cls=_DefaultRender, context_settings={"help_option_names": ["-h", "--help"]})
@@ -94,10 +108,14 @@ def main() -> None:
     """render-anim: render BSDL 3D animations (BOOGA, 1996) with Mitsuba 3.
 
     \b
-      render-anim SCENE --frames 0:48:0.5     render frames into EXRs
+      render-anim SCENE --frames 0:48:0.5     render frames into EXRs (the job's folder remembers its settings)
+      render-anim SCENE -f 12-14 -o DIR       re-render frames of the job in DIR with its settings
+      render-anim status DIR                  done / failed / stale / missing, time left, the finishing command
+      render-anim view DIR                    the job in a browser: contact sheet, player, provenance
+      render-anim sheet DIR                   the contact sheet as one PNG
       render-anim info SCENE                  what the scene contains
       render-anim pose SCENE --frame 12.5     what the renderer will see
-      render-anim doctor                      backends, libLLVM, ffmpeg
+      render-anim doctor                      checks ffmpeg, the backends, the denoiser, cpp
     """
 
 
@@ -273,10 +291,12 @@ def _fmt(v) -> str:  # noqa: ANN001
 
 
 RENDER_OPTIONS = [
-    click.option("--frames", "frames_spec", default=None, help="Frames: values and half-open ranges (default: the "
-                 "animation window at step 1; a static scene: frame 0)."),
-    click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-                 help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it."),
+    click.option("-f", "--frames", "frames_spec", default=None,
+                 help="Frames: values, inclusive ranges 1-10[xSTEP] and half-open ranges 0:24[:0.5] (default: the "
+                 "job's frames in an existing --out; else the animation window at step 1; a static scene: 0)."),
+    click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False), default=None,
+                 help="Output folder for the EXRs (default render/<scene stem>/); the movie goes beside it. "
+                 "Its job.json keeps the job's settings: later runs into it render with them."),
     click.option("--quality", type=click.Choice(list(PRESETS)), default=DEFAULT_PRESET, show_default=True,
                  help="Preset for resolution scale, spp, max depth and denoising (explicit options override): "
                  + "; ".join(f"{p.name} x{p.resolution_scale:g} size, {p.spp} spp, depth {p.max_depth}, "
@@ -303,9 +323,11 @@ RENDER_OPTIONS = [
     click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
                  help="path: Mitsuba's path tracer (the default); whitted: the original raytracer's shading "
                       "(point lights without falloff, its shadows and mirrors; no noise, no denoising)."),
-    click.option("--workers", type=click.IntRange(1), default=None, help="Worker processes (default: cores / --threads)."),
+    click.option("-j", "--workers", type=click.IntRange(1), default=None,
+                 help="Worker processes (default: cores / --threads)."),
     click.option("--threads", type=click.IntRange(1), default=1, show_default=True, help="Render threads per worker."),
-    click.option("--force", is_flag=True, help="Re-render frames even if they are current."),
+    click.option("--force", is_flag=True, help="Re-render frames even if they are current; with settings that "
+                 "differ from the job's, start the job afresh with them."),
     click.option("--retries", type=click.IntRange(0), default=2, show_default=True,
                  help="Retries of a frame whose worker died."),
     click.option("--recycle-after", type=click.IntRange(1), default=200, show_default=True,
@@ -319,8 +341,20 @@ RENDER_OPTIONS = [
                  help="How the frames are meant to be seen, recorded in each EXR for the movie and stills: "
                       "srgb (the sRGB curve) or booga (the original's bytes: clip, x 255, no curve). "
                       "Default: booga with --integrator whitted, srgb for the path tracer."),
+    click.option("--name", "name_pattern", default=None, metavar="PATTERN",
+                 help="Frame file names: # for each digit of the frame number, as in Blender (shot_####); "
+                 "default <scene stem>.#### (a new folder; an existing one keeps its names)."),
+    click.option("--fps", type=click.FloatRange(0.01), default=None, help="Movie frames per second (default 24; "
+                 "recorded in the job)."),
+    click.option("--format", "movie_format", type=click.Choice(["mp4", "mpg"]), default=None,
+                 help="Movie format: H.264 .mp4 (default) or MPEG-1 .mpg (recorded in the job)."),
+    click.option("--exposure", type=float, default=None, help="Movie exposure in stops (default 0; recorded)."),
+    click.option("--allow-gaps", is_flag=True, help="Make the movie even if frames of the job are missing "
+                 "(each gap is named)."),
     click.option("--no-movie", is_flag=True, help="Do not assemble the movie afterwards."),
-    click.option("--quiet", is_flag=True, help="No progress display."),
+    click.option("--dry-run", is_flag=True, help="Print the plan and a time estimate (from a short calibration "
+                 "render elsewhere); write nothing."),
+    click.option("-q", "--quiet", is_flag=True, help="No progress display."),
     click.option("--log-json", is_flag=True, help="Events as JSON Lines on standard output."),
     click.option("--scheduler", "scheduler", metavar="ADDRESS", default=None,
                  help="Render on an existing Dask cluster, e.g. tcp://host:8786 (instead of local workers)."),
@@ -342,10 +376,17 @@ def render(scene: str, **options: Any) -> None:
     from renderfarm.farm.progress import Progress
 
     o = SimpleNamespace(**options)
+    ctx = click.get_current_context()
+    given = {name for name in options if ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)}
     parsed = _parse(scene, o.strict, o.preprocessor)  # fail fast, before any worker starts
-    if not o.log_json:
-        _print_warnings(parsed)
-    job = _render_job(scene, parsed, o)
+    _RenderEvents.scene_warnings(parsed, o.log_json)  # under --log-json as "warning" events
+    job = _render_job(scene, parsed, o, given)
+    if o.dry_run:
+        from renderfarm.farm.dryrun import dry_run
+
+        plan = dry_run(job, job.record)
+        click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
+        return
     progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
     try:
         result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
@@ -356,23 +397,23 @@ def render(scene: str, **options: Any) -> None:
     sys.exit(_render_status(scene, result, o.log_json))
 
 
-def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: ANN202 - a farm.job.RenderJob
-    """The RenderJob that `render`'s options describe."""
-
+def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[str]):  # noqa: ANN202 - a RenderJob
+    """The RenderJob that `render`'s options describe, with the output folder's job file: its
+    settings unless an option given on the command line (`given`) overrides one; an override that
+    would mix settings in one sequence is refused (with --force the job starts afresh)."""
     from renderfarm.farm.frames import parse_frames
-    from renderfarm.farm.job import DaskCluster, LocalWorkers, RenderJob, default_frames, default_out
+    from renderfarm.farm.job import DaskCluster, LocalWorkers, default_frames, default_out, job_for_record
+    from renderfarm.farm.jobfile import SEQUENCE_KEYS, read_job
     from renderfarm.farm.policy import RecyclePolicy
-    from renderfarm.frame.quality import resolve_quality
     from renderfarm.io.movie import MovieSettings
-    from renderfarm.scene.translate import RenderSettings
 
-    frames = default_frames(parsed) if o.frames_spec is None else parse_frames(o.frames_spec)
-    preset = resolve_quality(o.quality, spp=o.spp, max_depth=o.max_depth, denoise=o.denoise,
-                             denoise_quality=o.denoise_quality, resolution_given=o.resolution is not None)
-    settings = RenderSettings(spp=preset.spp, max_depth=preset.max_depth, resolution=_resolution(o.resolution),
-                              compat=o.compat, resolution_scale=preset.resolution_scale, denoise=preset.denoise,
-                              denoise_quality=preset.denoise_quality, time_limit=o.time_limit,
-                              integrator=integrator_for(o.compat, o.integrator), view=o.view)
+    out = Path(o.out_dir) if o.out_dir else default_out(scene)
+    record, restart = _job_record(scene, out, o, given, read_job(out))
+    frames = parse_frames(o.frames_spec) if o.frames_spec is not None else (
+        record.plan() if record.frames else default_frames(parsed))
+    if not record.frames:  # a new job: its names are decided once, for sub-frames if it has any
+        record.naming = record.naming.for_frames(frames)
+    record = record.with_frames(o.frames_spec if o.frames_spec is not None else _spec(frames))
     recycle = RecyclePolicy(o.recycle_after, o.recycle_growth << 20)
     if o.scheduler or o.cluster:
         executor = DaskCluster(o.scheduler, _cluster_size(o.scheduler, o.cluster), o.shared_output, o.threads,
@@ -381,28 +422,113 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace):  # noqa: AN
         raise RenderError("--shared-output applies only with --scheduler or --cluster")
     else:
         executor = LocalWorkers(o.workers, o.threads, recycle, o.frame_timeout)
-    return RenderJob(parsed, Path(scene), tuple(frames), Path(o.out_dir) if o.out_dir else default_out(scene),
-                     settings, o.variant, o.preprocessor, o.seed, o.motion_blur, o.shutter, o.force, o.retries,
-                     executor, None if o.no_movie else MovieSettings(view=o.view))
+    movie = None if o.no_movie else MovieSettings(**record.movie, allow_gaps=o.allow_gaps,
+                                                   view=record.settings.get("view"))
+    assert set(SEQUENCE_KEYS) <= set(record.settings)
+    return job_for_record(record, parsed, out, frames, executor=executor, force=o.force or restart,
+                          retries=o.retries, movie=movie, restart=restart)
+
+
+def _spec(frames: list[float]) -> str:
+    from renderfarm.farm.jobfile import frames_spec
+
+    return frames_spec(frames)
+
+
+# Render options that are recorded in the job file, by click parameter name -> job file key.
+_SEQUENCE_OPTIONS = {"quality": "quality", "resolution": "resolution", "spp": "spp", "max_depth": "max_depth",
+                     "denoise": "denoise", "denoise_quality": "denoise_quality", "time_limit": "time_limit",
+                     "seed": "seed", "motion_blur": "motion_blur", "shutter": "shutter", "compat": "compat",
+                     "integrator": "integrator", "variant": "variant", "view": "view"}
+_MOVIE_OPTIONS = {"fps": "fps", "movie_format": "format", "exposure": "exposure"}
+
+
+def _job_record(scene: str, out: Path, o: SimpleNamespace, given: set[str], existing: Any) -> tuple[Any, bool]:
+    """(the job file this run renders with, whether the job starts afresh): a new folder's from
+    the options; an existing job's with the movie options given and, where a sequence setting
+    given differs, refused unless --force (then afresh with the job's settings and the new ones)."""
+    from renderfarm.farm.jobfile import JobRecord, settings_from_options
+    from renderfarm.farm.manifest import Manifest
+    from renderfarm.farm.naming import LEGACY_NAMING, FrameNaming, default_naming
+
+    values = {key: getattr(o, name) for name, key in _SEQUENCE_OPTIONS.items()}
+    values["resolution"] = _resolution(o.resolution)
+    asked = settings_from_options(values)
+    overrides = {key: asked[key] for name, key in _SEQUENCE_OPTIONS.items() if name in given}
+    naming = FrameNaming.parse(o.name_pattern) if o.name_pattern is not None else None
+    movie = {key: getattr(o, name) for name, key in _MOVIE_OPTIONS.items() if getattr(o, name) is not None}
+    scene_abs = str(Path(scene).resolve())
+    if existing is not None and existing.scene == scene_abs:
+        differences = existing.differences(overrides)
+        if naming is not None and naming.pattern != existing.naming.pattern:
+            differences.append(f"--name: the job's frames are named {existing.naming.pattern}, this run asks for "
+                               f"{naming.pattern}")
+        existing.movie.update(movie)
+        if not differences:
+            return existing, False
+        if not o.force:
+            raise RenderError(f"{out} is a job with other settings; this run would mix two in one sequence:\n  "
+                              + "\n  ".join(differences) + "\nleave these options out to render with the job's "
+                              "settings, render into another --out, or add --force to re-render the job afresh "
+                              "with the new ones")
+        settings = {**existing.settings, **overrides}
+        return JobRecord(scene_abs, settings, existing.movie, [], naming or existing.naming, o.preprocessor), True
+    if existing is not None and not o.force:  # another scene's job: the manifest's own check says so
+        raise RenderError(f"{out} holds frames rendered from {existing.scene}, not {scene_abs}; render into "
+                          "another --out, or add --force to start the folder afresh")
+    if naming is None:
+        # A folder rendered before job files keeps its frames' names; a new one gets names that
+        # sequence tools open.
+        legacy = existing is None and Manifest(out).frames
+        naming = LEGACY_NAMING if legacy else default_naming(Path(scene).stem)
+    movie = {"fps": 24.0, "format": "mp4", "exposure": 0.0, **movie}
+    return JobRecord(scene_abs, asked, movie, [], naming, o.preprocessor), existing is not None
 
 
 class _RenderEvents:
     """Prints a job's events: the run loop's go to the progress display; warnings, the executor,
-    the summary line and the movie are printed here (not under --log-json, except a backend
-    warning, which is always said)."""
+    the summary line and the movie are printed here. Under --log-json each is a JSON Lines event
+    on standard output (farm.progress.json_event: time-stamped), warnings included; a backend
+    warning is also said on standard error, as without it."""
 
     def __init__(self, progress: Any, quiet: bool, log_json: bool) -> None:
         self.progress, self.quiet, self.log_json = progress, quiet, log_json
 
+    @staticmethod
+    def scene_warnings(scene: bsdl.Scene, log_json: bool) -> None:
+        """The parse's warnings: printed as the other commands print them, or under --log-json one
+        "warning" event each (source "scene", with the file, line and column where known)."""
+        if not log_json:
+            _print_warnings(scene)
+            return
+        from renderfarm.farm.progress import json_event
+
+        for w in scene.warnings:
+            where = {"file": w.loc.file, "line": w.loc.line, "column": w.loc.column} if w.loc.line else {}
+            json_event("warning", {"source": "scene", "message": w.message, **where,
+                                   **({"hint": w.hint} if w.hint else {})})
+
     def __call__(self, kind: str, data: dict[str, Any]) -> None:
         from renderfarm.farm.job import FARM_EVENTS
+        from renderfarm.farm.progress import json_event
 
         if kind in FARM_EVENTS:
             self.progress.event(kind, data)
-        elif kind == "warning" and (data["source"] == "backend" or not self.log_json):
-            click.echo(f"warning: {data['message']}", err=True)
-        elif kind == "executor" and not (self.quiet or self.log_json):
-            click.echo(f"dask: {data['where']}, dashboard {data['dashboard'] or 'not available'}", err=True)
+        elif kind == "warning":
+            if self.log_json:
+                json_event("warning", data)
+            if data["source"] == "backend" or not self.log_json:
+                self.progress.message(f"warning: {data['message']}")  # above the bar, which stays whole
+        elif kind == "start" and self.log_json:  # the settings the run renders with (the job file's)
+            json_event("start", data)
+        elif kind == "executor" and self.log_json:
+            json_event("executor", data)
+        elif kind == "executor" and not self.quiet:
+            self.progress.message(f"dask: {data['where']}, dashboard {data['dashboard'] or 'not available'}")
+        elif kind == "movie" and self.log_json:
+            movie = data["report"]
+            json_event("movie", {"path": str(movie.path), "frames": movie.frame_count, "fps": movie.fps,
+                                 "view": movie.view, "still": movie.still, "notes": movie.notes})
         elif kind == "rendered":
             self.progress.close()
             report = data["report"]
@@ -418,52 +544,90 @@ def _render_status(scene: str, result: Any, log_json: bool) -> int:
     with the summary under --log-json and what to do about failures."""
     report, out = result.farm, result.out
     if log_json:
-        click.echo(json.dumps({"event": "summary", "rendered": report.rendered, "skipped": report.skipped,
+        from renderfarm.farm.progress import json_event
+
+        json_event("summary", {"rendered": report.rendered, "skipped": report.skipped,
                                "failed": {str(k): v for k, v in report.failed.items()},
                                "seconds": report.seconds, "movie": str(result.movie.path) if result.movie else None,
-                               "stopped": report.stopped, "not_rendered": report.not_rendered}))
+                               "stopped": report.stopped, "not_rendered": report.not_rendered,
+                               "movie_error": result.movie_error})
     if report.stopped:
         click.echo(f"error: the run stopped: {report.stopped}", err=True)
         click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
                    f"are kept in {out}: make room and run the same command to resume", err=True)
         return 1
+    from renderfarm.farm.jobfile import frames_spec, render_command
+
+    status = 0
     if report.failed:
-        spec = ",".join(f"{f!r}" for f in sorted(report.failed))
-        click.echo(f"error: {len(report.failed)} frame(s) failed: {spec}", err=True)
-        for f, why in sorted(report.failed.items()):
-            click.echo(f"  frame {f:g}: {why}", err=True)
-        click.echo(f"re-render them with: render-anim {scene} --frames {spec} --out {out}", err=True)
-        return 1
-    return 0
+        failed = sorted(report.failed)
+        click.echo(f"error: {len(failed)} frame(s) failed: {frames_spec(failed)}", err=True)
+        for f in failed:
+            click.echo(f"  frame {f:g}: {report.failed[f]}", err=True)
+        # The job file holds the settings: this command renders the frames exactly as the job
+        # did, and completes its movie.
+        click.echo(f"re-render them with: {render_command(scene, out, failed)}", err=True)
+        status = 1
+    if result.movie_error:
+        click.echo(f"error: {result.movie_error}", err=True)
+        status = 1
+    return status
 
 
 def _print_movie(report: Any) -> None:
     """The movie's notes (duplicated frames, padding) and where it is."""
     for note in report.notes:
         click.echo(f"note: {note}", err=True)
-    click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps, view {report.view})")
+    if report.still:
+        click.echo(f"still: {report.path} (view {report.view})")
+    else:
+        click.echo(f"movie: {report.path} ({report.frame_count} frames at {report.fps:g} fps, view {report.view})")
 
 
 @main.command()
 @click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
-@click.option("--fps", type=click.FloatRange(0.01), default=24.0, show_default=True, help="Frames per second.")
-@click.option("--format", "fmt", type=click.Choice(["mp4", "mpg"]), default="mp4", show_default=True,
-              help="H.264 .mp4, or MPEG-1 .mpg (the thesis' format).")
-@click.option("--exposure", type=float, default=0.0, show_default=True, help="Exposure in stops.")
-@click.option("--allow-gaps", is_flag=True, help="Assemble even if frames are missing from the sequence.")
+@click.option("--fps", type=click.FloatRange(0.01), default=None, help="Frames per second (default: the job's, 24).")
+@click.option("--format", "fmt", type=click.Choice(["mp4", "mpg"]), default=None,
+              help="H.264 .mp4, or MPEG-1 .mpg (the thesis' format); default: the job's, mp4.")
+@click.option("--exposure", type=float, default=None, help="Exposure in stops (default: the job's, 0).")
+@click.option("--allow-gaps", is_flag=True, help="Assemble even if frames of the job are missing (each is named).")
 @click.option("--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Movie file (default: beside OUT_DIR, named after it).")
 @click.option("--view", type=click.Choice(VIEWS), default=None,
               help="Show the frames through this view instead of the one their EXRs record.")
 @_user_errors
-def movie(out_dir: str, fps: float, fmt: str, exposure: float, allow_gaps: bool, output: str | None,
-          view: str | None) -> None:
-    """(Re)assemble the movie from the EXR frames recorded in OUT_DIR's manifest."""
+def movie(out_dir: str, fps: float | None, fmt: str | None, exposure: float | None, allow_gaps: bool,
+          output: str | None, view: str | None) -> None:
+    """(Re)assemble the movie of OUT_DIR's job from its frame plan; the settings given become the
+    job's (a later render keeps them) unless --output names another file."""
+    from renderfarm.farm.folderlock import output_lock
     from renderfarm.farm.job import assemble_movie
+    from renderfarm.farm.jobfile import read_job
     from renderfarm.io.movie import MovieSettings
 
-    settings = MovieSettings(fps=fps, format=fmt, exposure=exposure, allow_gaps=allow_gaps, view=view)
-    _print_movie(assemble_movie(Path(out_dir), settings, output))
+    with output_lock(Path(out_dir)):  # the job file is rewritten; a render into the folder must not race it
+        record = read_job(out_dir)
+        job = record.movie if record else {}
+        settings = MovieSettings(fps=job.get("fps", 24.0) if fps is None else fps,
+                                 format=job.get("format", "mp4") if fmt is None else fmt,
+                                 exposure=job.get("exposure", 0.0) if exposure is None else exposure,
+                                 allow_gaps=allow_gaps, view=view)
+        _print_movie(assemble_movie(Path(out_dir), settings, output))
+
+
+@main.command(name="status")
+@click.argument("out_dir", type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the status, every frame included, as JSON.")
+@_user_errors
+def status_command(out_dir: str, as_json: bool) -> None:
+    """Where OUT_DIR's job stands: frames done, stale, failed (with reasons), missing or never
+    rendered; time spent and left; the command that finishes it. Exit status 0 when the job is
+    complete, 1 when frames are left to render, 2 on an error."""
+    from renderfarm.farm.status import job_status
+
+    status = job_status(Path(out_dir))
+    click.echo(json.dumps(status.to_json()) if as_json else status.text())
+    sys.exit(0 if status.complete else 1)
 
 
 @main.command()
@@ -519,7 +683,7 @@ def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, 
                 denoiser.close()
         click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
         if not no_movie:
-            _print_movie(assemble_movie(Path(out_dir), done=manifest.done_frames()))
+            _print_movie(assemble_movie(Path(out_dir)))
 
 
 def _resolution(text: str | None) -> tuple[int, int] | None:
@@ -546,41 +710,54 @@ def _cluster_size(scheduler: str | None, cluster: str | None) -> int | None:
 
 
 @main.command()
-def doctor() -> None:
-    """What render-anim found on this machine (variants, libLLVM, GPU, ffmpeg, cpp) and how to fix it."""
-    from bsdl.preprocess import find_cpp
-    from renderfarm.scene import backend
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object with every check.")
+def doctor(as_json: bool) -> None:
+    """Try each tool render-anim needs on this machine (ffmpeg, each Mitsuba variant and libLLVM,
+    the denoiser, the C preprocessor, the demo scene) and say how to fix what fails. Exit status 1
+    when the main job (parse, render, encode the movie) cannot run."""
+    from renderfarm.checks.doctor import diagnose, format_diagnosis
 
-    click.echo("libLLVM candidates (drjit's LLVM backend needs >= 17):")
-    for cand in backend.llvm_candidates() or []:
-        version = ".".join(map(str, cand.version)) or "?"
-        if cand.version and cand.version[0] < backend.MIN_LLVM:
-            verdict = "too old"
-        else:
-            ok, detail = backend.probe("llvm", cand.path)
-            verdict = f"works ({detail})" if ok else f"fails: {detail}"
-        click.echo(f"  {cand.path}  [{cand.source}, LLVM {version}]  {verdict}")
-    ok, detail = backend.probe("cuda")
-    click.echo(f"CUDA: {'works' if ok else 'not available (' + detail + ')'}")
-    choice = backend.choose("auto")
-    click.echo(f"variant for --variant auto: {choice.variant} ({choice.reason})")
-    if choice.warning:
-        click.echo(f"  fix: {choice.warning}")
-    try:
-        import imageio_ffmpeg
+    diagnosis = diagnose()
+    if as_json:
+        click.echo(json.dumps({**diagnosis.to_json(), "versions": versions()}, indent=2))
+    else:
+        click.echo(", ".join(f"{name} {v}" for name, v in versions().items()))
+        for line in format_diagnosis(diagnosis):
+            click.echo(line)
+    sys.exit(0 if diagnosis.can_run else 1)
 
-        click.echo(f"ffmpeg: {imageio_ffmpeg.get_ffmpeg_exe()}")
-    except Exception as exc:  # noqa: BLE001 - report whatever went wrong
-        click.echo(f"ffmpeg: not available ({exc}); fix: pip install imageio-ffmpeg")
-    try:
-        import pyoidn
 
-        click.echo(f"denoiser: Open Image Denoise (pyoidn {versions()['pyoidn']}), "
-                   f"CPU {'supported' if pyoidn.Device.is_cpu_available() else 'NOT supported (needs SSE4.1)'}")
-    except Exception as exc:  # noqa: BLE001 - report whatever went wrong
-        click.echo(f"denoiser: not available ({exc}); fix: pip install pyoidn (or render with --no-denoise)")
-    cpp = find_cpp()
-    click.echo(f"C preprocessor: {cpp or 'GNU cpp not found; using pcpp (slower); fix: apt-get install cpp'}")
+@main.command()
+@click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--port", type=click.IntRange(0, 65535), default=0,
+              help="Port on 127.0.0.1 to serve the page on (default: a free one).")
+@click.option("--browser/--no-browser", default=None,
+              help="Open the page in a web browser (default: where there is a display).")
+@_user_errors
+def view(out_dir: str, port: int, browser: bool | None) -> None:
+    """Look at a render job in a local web page: contact sheet, player, provenance, re-render
+    commands; or at the golden-check report in OUT_DIR (render/check/NAME)."""
+    from renderfarm.viewer.server import serve
+
+    serve(Path(out_dir), port, browser=browser, echo=click.echo)
+
+
+@main.command()
+@click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="The PNG to write (default: beside OUT_DIR, OUT_DIR-sheet.png).")
+@click.option("--size", type=click.IntRange(16, 1024), default=None, metavar="PIXELS",
+              help="Thumbnail size, on the longer side (default 160).")
+@click.option("--columns", type=click.IntRange(1), default=None, help="Thumbnails across (default: up to 8).")
+@_user_errors
+def sheet(out_dir: str, output: str | None, size: int | None, columns: int | None) -> None:
+    """Write OUT_DIR's contact sheet as one PNG: every frame's thumbnail with its value, failed,
+    stale and missing frames marked (for mail and CI artefacts)."""
+    from renderfarm.viewer.jobdata import write_job_sheet
+
+    result = write_job_sheet(Path(out_dir), Path(output) if output else None, cell=size, columns=columns)
+    counts = ", ".join(f"{n} {state}" for state, n in result.counts.items() if n)
+    click.echo(f"sheet: {result.path} ({result.layout.columns} x {result.layout.rows} frames: {counts})")
 
 
 CHECK_OPTIONS = [

@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("bsdl", "materials", "renderfarm")
 # renderfarm's layers, lowest first; errors and versions may be imported from anywhere.
-LAYERS = ("io", "scene", "frame", "farm", "checks", "cli")
+LAYERS = ("io", "scene", "frame", "farm", "checks", "viewer", "cli")
 BASE = ("errors", "versions")
 
 
