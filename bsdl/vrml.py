@@ -4,9 +4,20 @@ The original parsed a proxy whose name contains `.wrl` as VRML 1.0 and turned it
 objects; this module does the same, returning BSDL nodes (bsdl.nodes) that the proxy contains.
 What it keeps: grouping (Separator, Group, TransformSeparator, Switch, LOD, WWWAnchor),
 DEF/USE, Material and MaterialBinding, the transforms, Sphere, Cube, Cylinder, Cone and
-Coordinate3 + IndexedFaceSet. Cameras, lights, textures, text, lines and points are read and
-dropped with one warning per node type. VRML materials become `phong` with specpow 0, as in the
-original (booga-shading.md §15).
+Coordinate3 + IndexedFaceSet, and the lights. Cameras, textures, text, lines and points are read
+and dropped with one warning per node type. VRML materials become `phong` with specpow 0, as in
+the original (booga-shading.md §15).
+
+Lights, as the original's VRML reader makes them (framework/component/src/VRMLYacc.y and
+VRMLObject.C): every PointLight, SpotLight and DirectionalLight becomes a BSDL point light at a
+literal position (the VRML transforms do not move it), luminance = intensity, radius 1; a
+SpotLight is a point light at its location (direction, dropOffRate and cutOffAngle unused); a
+DirectionalLight is a point light at -100000 x direction with a sphere of radius 100000. **A
+file without a light that is on gets four white point lights** of luminance 1 at
+(1e5, 1e5, 1e5), (-1e5, 1e5, -1e5), (-1e5, -1e5, 1e5) and (1e5, -1e5, -1e5), appended after its
+shapes. They sit in the proxy like any object, so they light the whole scene the proxy is in:
+on average one extra unit of Kd-weighted light on every matte and phong surface
+(proxies/file3d's oracle picture: 86.3 % of its pixels within 3/255 without them, 99.98 % with).
 
 Transforms accumulate in the children's order, each acting on the shapes after it: in the
 column-vector convention of bsdl.nodes (p_world = M @ p) the current matrix becomes M @ T.
@@ -40,7 +51,7 @@ _MAX_DEPTH = 200
 _MAX_SHAPES = 1_000_000
 
 # Field kinds.
-_FLOAT, _LONG, _VEC3, _ROT, _MATRIX, _ENUM, _BITMASK, _MFFLOAT, _MFLONG, _MFVEC3, _STRING = range(11)
+_FLOAT, _LONG, _VEC3, _ROT, _MATRIX, _ENUM, _BITMASK, _MFFLOAT, _MFLONG, _MFVEC3, _STRING, _BOOL = range(12)
 
 _BINDINGS = ("DEFAULT", "OVERALL", "PER_PART", "PER_PART_INDEXED", "PER_FACE", "PER_FACE_INDEXED",
              "PER_VERTEX", "PER_VERTEX_INDEXED")
@@ -78,12 +89,24 @@ _FIELDS: dict[str, dict[str, int]] = {
     "Coordinate3": {"point": _MFVEC3},
     "IndexedFaceSet": {"coordIndex": _MFLONG, "materialIndex": _MFLONG, "normalIndex": _MFLONG,
                        "textureCoordIndex": _MFLONG},
+    "PointLight": {"on": _BOOL, "intensity": _FLOAT, "color": _VEC3, "location": _VEC3},
+    "SpotLight": {"on": _BOOL, "intensity": _FLOAT, "color": _VEC3, "location": _VEC3, "direction": _VEC3,
+                  "dropOffRate": _FLOAT, "cutOffAngle": _FLOAT},
+    "DirectionalLight": {"on": _BOOL, "intensity": _FLOAT, "color": _VEC3, "direction": _VEC3},
 }
+_LIGHTS = {"PointLight", "SpotLight", "DirectionalLight"}
+# The original's stand-ins for lights it cannot model (VRMLObject.C): how far away a directional
+# light is put (along -direction) and the radius of its sphere ("very big").
+_FAR = 100000.0
+# A file without a light that is on gets these ("some nice lights", VRMLYacc.y), luminance 1, white.
+_DEFAULT_LIGHTS = ((_FAR, _FAR, _FAR), (-_FAR, _FAR, -_FAR), (-_FAR, -_FAR, _FAR), (_FAR, -_FAR, -_FAR))
 _GROUPS = {"Separator", "Group", "TransformSeparator", "Switch", "LOD", "WWWAnchor"}
-# Read and dropped: nothing BOOGA's VRML reader turned into geometry or materials that we keep.
-_IGNORED = {"PerspectiveCamera", "OrthographicCamera", "DirectionalLight", "PointLight", "SpotLight", "Info",
-            "ShapeHints", "Normal", "NormalBinding", "Texture2", "Texture2Transform", "TextureCoordinate2",
-            "AsciiText", "FontStyle", "IndexedLineSet", "PointSet", "WWWInline"}
+# Read and dropped: the cameras (the original keeps them and adds a default one to a file without
+# one; they matter only where no camera of the scene comes first in its document order), and what
+# BOOGA's VRML reader itself ignores.
+_IGNORED = {"PerspectiveCamera", "OrthographicCamera", "Info", "ShapeHints", "Normal", "NormalBinding", "Texture2",
+            "Texture2Transform", "TextureCoordinate2", "AsciiText", "FontStyle", "IndexedLineSet", "PointSet",
+            "WWWInline"}
 
 _DEFAULT_MATERIAL: dict[str, tuple] = {
     "ambientColor": ((0.2, 0.2, 0.2),),
@@ -275,6 +298,11 @@ class _Parser:
     def parse_value(self, node: str, name: str, kind: int) -> Any:  # noqa: ANN401 - depends on kind
         if kind == _FLOAT:
             return self.number()
+        if kind == _BOOL:  # SFBool: TRUE / FALSE or 1 / 0
+            tok = self.next()
+            if tok.kind == "word" and tok.text in ("TRUE", "FALSE", "1", "0"):
+                return tok.text in ("TRUE", "1")
+            raise self.unexpected(tok, "TRUE or FALSE")
         if kind == _LONG:
             return int(self.number(integer=True))
         if kind in (_VEC3, _ROT, _MATRIX):
@@ -377,6 +405,8 @@ class _Evaluator:
         # key their texture caches on the objects. The state dict is kept alive with its Phong, so
         # its id cannot be reused while the entry exists.
         self.phongs: dict[tuple[int, int], tuple[dict, n.Phong]] = {}
+        self.has_light = False  # a light that is on was read: no default lights (VRMLYacc.y's myHasLight)
+        self.warned: set[str] = set()
 
     def children(self, nodes: list[_VNode], state: _State) -> None:
         for node in nodes:
@@ -414,8 +444,49 @@ class _Evaluator:
             state.coords = f.get("point", ((0.0, 0.0, 0.0),))
         elif kind in ("Transform", "Translation", "Rotation", "Scale", "MatrixTransform"):
             state.matrix = matmul(state.matrix, _transform_matrix(node))
+        elif kind in _LIGHTS:
+            self.light(node, f)
         else:
             self.shape(node, f, state)
+
+    # ------------------------------------------------------------------------------- lights
+
+    def light(self, node: _VNode, f: dict[str, Any]) -> None:
+        """A VRML light as the original's point light: at its literal location (the current
+        transform is not applied), luminance = intensity; a directional light far away along
+        -direction with a sphere of radius 100000, as the original models it."""
+        on = f.get("on", True)
+        self.has_light |= on
+        radius = 1.0
+        if node.type == "DirectionalLight":
+            d = f.get("direction")
+            # The original's default (no direction field) is (0, 100000, 0), not VRML's -z.
+            position = (0.0, _FAR, 0.0) if d is None else tuple(-_FAR * c + 0.0 for c in d)
+            radius = _FAR
+            self.warn_once(node, "VRML DirectionalLight is, as in the original, a point light at 100000 x -direction "
+                                 "whose white sphere has radius 100000 (it may cover the model)")
+        else:
+            position = f.get("location", (0.0, 1.0, 0.0))
+            if node.type == "SpotLight":
+                self.warn_once(node, "VRML SpotLight is, as in the original, a point light at its location "
+                                     "(direction, dropOffRate and cutOffAngle unused)")
+        self.emit_light(node.loc, position, radius, f.get("intensity", 1.0), f.get("color", (1.0, 1.0, 1.0)), on)
+
+    def emit_light(self, loc: Loc, position: n.Vec3, radius: float, luminance: float, color: n.Vec3,
+                   on: bool) -> None:
+        self.out.append(n.PointLight("pointLight", loc, position=tuple(position), radius=radius,
+                                     luminance=luminance, color=tuple(color), on=on))
+
+    def default_lights(self, loc: Loc) -> None:
+        """The four lights the original adds to a file without a light that is on."""
+        if not self.has_light:
+            for position in _DEFAULT_LIGHTS:
+                self.emit_light(loc, position, 1.0, 1.0, (1.0, 1.0, 1.0), True)
+
+    def warn_once(self, node: _VNode, message: str) -> None:
+        if node.type not in self.warned:
+            self.warned.add(node.type)
+            self.diagnostics.warn(message, node.loc, BSDLUnsupportedError)
 
     # ------------------------------------------------------------------------------- shapes
 
@@ -527,8 +598,9 @@ class _Evaluator:
 
 
 def read_vrml(path: str, diagnostics: Diagnostics) -> list[n.Object]:
-    """Parse the VRML 1.0 ASCII file at `path` into BSDL objects (each with its world-in-file
-    transform and a phong material); warnings go to `diagnostics`.
+    """Parse the VRML 1.0 ASCII file at `path` into BSDL objects (each shape with its world-in-file
+    transform and a phong material, the lights as point lights, the original's four default
+    lights last where the file has no light that is on); warnings go to `diagnostics`.
 
     Raises a BSDLError subclass, with file, line and column, for an unreadable file, a wrong
     header, a syntax error, an unknown node type or a bad field."""
@@ -548,6 +620,7 @@ def read_vrml(path: str, diagnostics: Diagnostics) -> list[n.Object]:
         evaluator = _Evaluator(diagnostics)
         # The file's top level behaves as one Separator (files often hold several root nodes).
         evaluator.children(roots, _State())
+        evaluator.default_lights(Loc(path, 1, 1))
     except RecursionError:
         raise BSDLLimitError("VRML file too deeply nested to process", Loc(path, 0, 0)) from None
     return evaluator.out

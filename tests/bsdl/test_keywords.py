@@ -858,10 +858,12 @@ def test_file_proxy_recursion_is_refused(write_scene) -> None:
 
 
 def test_file_proxy_reads_an_empty_vrml_file(parse_scene, write_scene) -> None:
-    # VRML 1.0 proxies are read by bsdl.vrml (tests/bsdl/test_vrml.py); an empty one holds nothing.
+    # VRML 1.0 proxies are read by bsdl.vrml (tests/bsdl/test_vrml.py); an empty one holds only the
+    # four point lights the original adds to a VRML file without a light.
     write_scene("#VRML V1.0 ascii\n", "thing.wrl")
     obj, warnings = one(parse_scene, 'file "thing.wrl";')
-    assert obj.content is not None and not obj.content.items
+    assert obj.content is not None and len(obj.content.items) == 4
+    assert all(isinstance(o, n.PointLight) for o in obj.content.items)
     assert warnings == []
 
 

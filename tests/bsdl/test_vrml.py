@@ -24,10 +24,23 @@ def proxy_scene(write_scene, parse_scene, vrml: str, **options: object) -> bsdl.
 
 
 def content(scene: bsdl.Scene) -> tuple[n.Object, ...]:
+    """The proxy's shapes (its lights left out: see `lights`)."""
+    return tuple(o for o in proxied(scene) if not isinstance(o, n.Light))
+
+
+def lights(scene: bsdl.Scene) -> tuple[n.PointLight, ...]:
+    return tuple(o for o in proxied(scene) if isinstance(o, n.Light))
+
+
+def proxied(scene: bsdl.Scene) -> tuple[n.Object, ...]:
     (proxy,) = scene.objects
     assert isinstance(proxy, n.FileProxy)
     assert proxy.content is not None
     return proxy.content.items
+
+
+# The original's lights for a VRML file without a light that is on (VRMLYacc.y).
+DEFAULT_LIGHTS = [(1e5, 1e5, 1e5), (-1e5, 1e5, -1e5), (-1e5, -1e5, 1e5), (1e5, -1e5, -1e5)]
 
 
 def test_corpus_vrml_proxy(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -38,8 +51,14 @@ def test_corpus_vrml_proxy(monkeypatch: pytest.MonkeyPatch) -> None:
     scene = bsdl.parse(scene_path)
     assert not [w for w in scene.warnings if "VRML" in w.message]
     (proxy,) = [o for o in scene.objects if isinstance(o, n.FileProxy) and ".wrl" in o.filename]
-    (sphere,) = proxy.content.items
+    sphere, *extra = proxy.content.items
     assert isinstance(sphere, n.Sphere) and sphere.radius == 2.0
+    # No light in the file: the original's four default lights follow its shapes, and light the
+    # whole scene (proxies_file3d's oracle picture needs them).
+    assert [(type(o), o.position, o.radius, o.luminance, o.color, o.on) for o in extra] == [
+        (n.PointLight, p, 1.0, 1.0, (1.0, 1.0, 1.0), True) for p in DEFAULT_LIGHTS]
+    posed = [light.position.tolist() for light in pose(scene, 0.0, compat="booga").lights]
+    assert posed[2:] == [list(p) for p in DEFAULT_LIGHTS]
     (material,) = sphere.materials
     # PER_PART on a sphere (one part): the first of the three diffuse colours.
     assert isinstance(material, n.Phong)
@@ -119,8 +138,36 @@ PerspectiveCamera { }
     assert isinstance(cylinder, n.Cylinder) and not cylinder.closed
     assert isinstance(lod, n.Sphere) and lod.radius == 7
     ignored = [w.message for w in scene.warnings if "ignored" in w.message]
-    assert len(ignored) == 2  # one warning per ignored node type
-    assert any("PerspectiveCamera" in m for m in ignored) and any("PointLight" in m for m in ignored)
+    assert len(ignored) == 1 and "PerspectiveCamera" in ignored[0]  # one warning per ignored node type
+    # The file has a light, so no default ones: the PointLight with the original's defaults.
+    (light,) = lights(scene)
+    assert (light.position, light.radius, light.luminance, light.on) == ((0.0, 1.0, 0.0), 1.0, 1.0, True)
+
+
+def test_lights_as_the_original_makes_them(write_scene, parse_scene) -> None:
+    scene = proxy_scene(write_scene, parse_scene, HEADER + """
+Translation { translation 10 0 0 }
+PointLight { location 1 2 3 intensity 0.5 color 1 0 0 }
+SpotLight { location 0 0 5 direction 0 0 -1 cutOffAngle 0.3 }
+DirectionalLight { direction 0 -1 0 }
+DirectionalLight { on FALSE }
+Sphere { }
+""")
+    point, spot, sun, off = lights(scene)
+    # Literal locations: the VRML transforms do not move a light.
+    assert (point.position, point.luminance, point.color, point.radius) == ((1.0, 2.0, 3.0), 0.5, (1.0, 0.0, 0.0), 1.0)
+    assert (spot.position, spot.radius) == ((0.0, 0.0, 5.0), 1.0)
+    # A directional light: far away along -direction, with a sphere of radius 100000.
+    assert (sun.position, sun.radius, sun.on) == ((0.0, 1e5, 0.0), 1e5, True)
+    assert (off.position, off.on) == ((0.0, 1e5, 0.0), False)  # the original's default, not VRML's -z
+    assert sum("DirectionalLight" in w.message for w in scene.warnings) == 1
+    assert sum("SpotLight" in w.message for w in scene.warnings) == 1
+
+
+def test_only_lights_that_are_off_get_the_default_lights(write_scene, parse_scene) -> None:
+    scene = proxy_scene(write_scene, parse_scene, HEADER + "PointLight { on FALSE }\nSphere { }\n")
+    off, *default = lights(scene)
+    assert not off.on and [light.position for light in default] == DEFAULT_LIGHTS
 
 
 def test_per_part_cylinder_materials(write_scene, parse_scene) -> None:

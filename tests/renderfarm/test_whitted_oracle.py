@@ -31,10 +31,8 @@ THRESHOLD = 0.99
 # sat at the eye, inside its own sphere, and was moved for the picture.
 PICTURED_AS = {"clock": [("position [  20,   0, 0];", "position [20, 0, 0.01]; radius 0.0001;")]}
 # What the project cannot render yet, with the reason (the test fails loudly once it can).
-KNOWN_GAPS = {
-    "proxies_file3d_0": "the original lights this scene (a BSDL file proxy and a VRML one) with about one extra "
-                        "unit of Kd-weighted light that no light of the scene explains",
-}
+# (proxies_file3d_0 was one until bsdl.vrml added the original's four default VRML lights.)
+KNOWN_GAPS: dict[str, str] = {}
 
 
 def _scene_of(name: str) -> tuple[Path, float]:
