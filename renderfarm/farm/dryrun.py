@@ -27,6 +27,7 @@ from renderfarm.errors import RenderError
 
 from .jobfile import JobRecord, frames_spec, job_path
 from .manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest
+from .status import format_duration
 
 # A first calibration frame that takes longer than this is the only one: a second would cost
 # the user as much again for a slightly better estimate.
@@ -112,7 +113,7 @@ class DryRunReport:
             m = self.movie
             lines.append(f"movie:      {m['path']} ({m['format']}, {m['fps']:g} fps, exposure {m['exposure']:g})")
         if self.estimate_seconds is not None:
-            lines.append(f"estimate:   about {_duration(self.estimate_seconds)} for {self.to_render} frame(s)")
+            lines.append(f"estimate:   about {format_duration(self.estimate_seconds)} for {self.to_render} frame(s)")
         elif self.to_render == 0:
             lines.append("estimate:   nothing to render (every frame is current)")
         else:
@@ -129,16 +130,6 @@ def _num(value: float) -> str:
 
 def _short(spec: str, limit: int = 120) -> str:
     return spec if len(spec) <= limit else spec[:limit].rsplit(",", 1)[0] + ",..."
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 60:
-        return f"{seconds:.1f} s"
-    minutes, secs = divmod(round(seconds), 60)
-    if minutes < 60:
-        return f"{minutes} min {secs:02d} s"
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours} h {minutes:02d} min"
 
 
 def _even_step(frames: list[float]) -> float | None:

@@ -103,14 +103,14 @@ class JobStatus:
             frames = [f.frame for f in self.frames if f.state == state]
             if frames:
                 lines.append(f"{_STATE_WORDS[state]}{' (' + why + ')' if why else ''}: {_spec(frames)}")
-        lines.append(f"time spent: {_duration(self.seconds_spent)} of frame rendering")
+        lines.append(f"time spent: {format_duration(self.seconds_spent)} of frame rendering")
         todo = len(self.frames) - self.counts.get("done", 0)
         if todo == 0:
             lines.append("complete: every frame is done and current")
         elif self.seconds_left is None:
             lines.append(f"time left: unknown for {todo} frame(s) (no frame time measured yet)")
         else:
-            lines.append(f"time left: about {_duration(self.seconds_left)} for {todo} frame(s) "
+            lines.append(f"time left: about {format_duration(self.seconds_left)} for {todo} frame(s) "
                          f"(at the measured {self.seconds_per_frame:.2f} s a frame, {self.workers} worker(s))")
         if self.finish_command:
             lines.append(f"finish the job with: {self.finish_command}")
@@ -130,7 +130,8 @@ def _spec(frames: list[float], limit: int = 200) -> str:
     return spec if len(spec) <= limit else f"{spec[:limit].rsplit(',', 1)[0]},... ({len(frames)} frames)"
 
 
-def _duration(seconds: float) -> str:
+def format_duration(seconds: float) -> str:
+    """A duration for people: 12.3 s, 4 min 05 s, 2 h 07 min."""
     if seconds < 60:
         return f"{seconds:.1f} s"
     minutes, secs = divmod(round(seconds), 60)
