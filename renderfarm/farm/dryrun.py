@@ -16,6 +16,7 @@ worker ran alone (one core each), and the movie's encoding is not counted.
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -226,6 +227,43 @@ def _frames_to_render(job: Any, variant: str, naming: Any, pose_cache: dict, pro
     return [f for f in frames if f not in current]
 
 
+def _process_age() -> float:
+    """Seconds since this process started (Linux: /proc), 0 where that cannot be read."""
+    try:
+        start_ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _movie_cost(job: Any, folder: Path, report: DryRunReport) -> float:
+    """The movie's encoding time for the job's frames, measured on the calibration frames in
+    `folder`: encoded once as one frame and once as two, the difference is a frame's cost, the
+    rest ffmpeg's start; 0 without a movie (or a one-frame job's still: about nothing)."""
+    from renderfarm.io.movie import MovieError, assemble
+
+    from .manifest import Manifest
+
+    done = Manifest(folder).done_frames() if folder.exists() else []
+    total = report.to_render + report.current
+    if job.movie is None or total < 2 or not done:
+        return 0.0
+    times = []
+    for count in (1, 2):
+        frames = (done * 2)[:count]  # the same frame twice where only one was rendered
+        frames = [(float(k), path) for k, (_, path) in enumerate(frames)]
+        started = time.perf_counter()
+        try:
+            assemble(frames, folder.parent / f"calibration{count}.{job.movie.format}", job.movie)
+        except MovieError as err:
+            report.problems.append(f"the movie could not be made: {err}")
+            return 0.0
+        times.append(time.perf_counter() - started)
+    per_frame = max(0.0, times[1] - times[0])
+    return max(0.0, times[0] - per_frame) + per_frame * total
+
+
 def _calibrate(job: Any, todo: list[float], report: DryRunReport, in_process: type, local_workers: type) -> None:
     """Render the first frame to render and one from the middle of the rest with the job's
     settings into a temporary folder, and extrapolate (fills the report's calibration fields)."""
@@ -240,12 +278,14 @@ def _calibrate(job: Any, todo: list[float], report: DryRunReport, in_process: ty
         threads = getattr(spec, "threads", 1)
         executor = local_workers(workers=1, threads=threads)
     seconds: list[float] = []
+    reported: list[float] = []  # when each calibration frame was reported done
     started = time.perf_counter()
     first_started: list[float] = []
 
     def on_event(kind: str, data: dict[str, Any]) -> None:
         if kind == "frame":
             seconds.append(float(data["seconds"]))
+            reported.append(time.perf_counter())
             if not first_started:
                 # The first frame started this long after the calibration did: the run's start-up.
                 first_started.append(time.perf_counter() - started - seconds[0])
@@ -265,6 +305,7 @@ def _calibrate(job: Any, todo: list[float], report: DryRunReport, in_process: ty
             pass
         except RenderError as err:
             raise RenderError(f"dry run: the render would fail: {err}") from None
+        movie = _movie_cost(job, Path(tmp) / job.out.name, report)
     report.calibration_frames = picks[:len(seconds)]
     report.calibration_seconds = seconds
     if not seconds:
@@ -273,12 +314,16 @@ def _calibrate(job: Any, todo: list[float], report: DryRunReport, in_process: ty
     startup = first_started[0] if first_started else 0.0
     report.startup_seconds = startup
     cold = seconds[0]
-    warm = seconds[1] if len(seconds) > 1 else cold
+    # A warm frame costs what the farm spends on it, not only its render: between two frames'
+    # reports the EXR is written, recorded and the next task handed out (small frames are mostly that).
+    warm = max(seconds[1], reported[1] - reported[0]) if len(seconds) > 1 else cold
     rounds = math.ceil(report.to_render / report.workers)
+    command = _process_age()  # the interpreter, the imports and the parse, which the render repeats
     # Each worker pays the start-up and one cold frame (kernels compiled, the scene translated
-    # for the first time), then renders its share of the rest at the warm rate.
-    report.estimate_seconds = startup + cold + (rounds - 1) * warm
+    # for the first time), then renders its share of the rest at the warm rate; then the movie.
+    report.estimate_seconds = command + startup + cold + (rounds - 1) * warm + movie
     measured = ", ".join(f"frame {_num(f)} {t:.2f} s" for f, t in zip(report.calibration_frames, seconds, strict=True))
-    report.method = (f"from a calibration render ({measured}; start-up {startup:.1f} s): start-up + the first "
-                     f"frame + {rounds - 1} more frame(s) a worker at {warm:.2f} s each, {report.workers} worker(s) "
-                     "in parallel; rough: frames differ in cost, the movie is not counted")
+    report.method = (f"from a calibration render ({measured}; the command's start {command:.1f} s, the workers' "
+                     f"{startup:.1f} s): the starts + the first frame + {rounds - 1} more frame(s) a worker at "
+                     f"{warm:.2f} s each, {report.workers} worker(s) in parallel"
+                     + (f", the movie {movie:.1f} s" if movie else "") + "; rough: frames differ in cost")
