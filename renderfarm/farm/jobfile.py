@@ -88,9 +88,23 @@ class JobRecord:
         mine = _effective(self.settings)
         for key, value in asked.items():
             if key in SEQUENCE_KEYS and _effective({**self.settings, key: value}) != mine:
-                out.append(f"{SEQUENCE_KEYS[key]}: the job has {_shown(self.settings.get(key))}, "
+                out.append(f"{SEQUENCE_KEYS[key]}: the job has {self._shown_setting(key)}, "
                            f"this run asks for {_shown(value)}")
         return out
+
+    def _shown_setting(self, key: str) -> str:
+        """The job's value of `key` for a message: what it resolves to where no option set it
+        ("8 (its quality preset's)")."""
+        value = self.settings.get(key)
+        if value is not None:
+            return _shown(value)
+        if key == "resolution":
+            return "the scene camera's"
+        resolved = render_settings(self.settings)[0]
+        if hasattr(resolved, key) and getattr(resolved, key) is not None:
+            quality = self.settings.get("quality") or "final"
+            return f"{_shown(getattr(resolved, key))} (from its quality preset, {quality})"
+        return "the default"
 
     def to_json(self) -> dict[str, Any]:
         return {"format": FORMAT_VERSION, "scene": self.scene, "created": self.created, "updated": self.updated,

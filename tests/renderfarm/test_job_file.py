@@ -76,9 +76,9 @@ def test_differences_are_compared_by_effect() -> None:
     assert record.differences({"quality": "final", "variant": "auto"}) == []
     assert record.differences({"shutter": 0.25}) == []  # no motion blur: the shutter changes nothing
     [line] = record.differences({"spp": 16})
-    assert line.startswith("--spp: the job has the default, this run asks for 16")
+    assert line == "--spp: the job has 8 (from its quality preset, final), this run asks for 16"
     assert record.differences({"resolution": [64, 64], "seed": 3}) == [
-        "--resolution: the job has the default, this run asks for 64x64",
+        "--resolution: the job has the scene camera's, this run asks for 64x64",
         "--seed: the job has 0, this run asks for 3"]
 
 
