@@ -282,3 +282,32 @@ def test_a_folder_without_a_job_file_in_chromium(browser, render_dir: Path, tmp_
         server.shutdown()
         server.server_close()
         thread.join(10)
+
+
+def test_the_page_follows_a_render_that_goes_on(browser, tmp_path: Path) -> None:  # noqa: ANN001
+    """A page opened while frames are still missing shows them once they are rendered, without a
+    reload (it asks the server every 2 s), and keeps the frame the user looks at."""
+    from selenium.webdriver.common.by import By
+
+    out = tmp_path / "running"
+    args = [sys.executable, "-m", "renderfarm.cli", str(SCENE), "--resolution", "32x32", "--spp", "1", "--quality",
+            "preview", "--out", str(out), "--no-movie", "--workers", "1", "--retries", "0"]
+    env = {**os.environ, "RENDER_ANIM_TEST_CRASH_FRAME": "2"}
+    assert subprocess.run([*args, "--frames", "0:3"], capture_output=True, timeout=300, env=env).returncode == 1
+    server, thread = start(out)
+    try:
+        browser.get(server.url)
+        assert headless.wait_for(browser, "document.body.dataset.ready") == "job"
+        cells = browser.find_elements(By.CSS_SELECTOR, "#sheet .cell")
+        assert [c.get_attribute("data-state") for c in cells] == ["done", "done", "failed"]
+        cells[1].click()
+        r = subprocess.run([*args, "--frames", "2"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert headless.wait_for(browser, "document.body.dataset.refreshed && [...document.querySelectorAll("
+                                          "'#sheet .cell')].map((c) => c.dataset.state).join() == 'done,done,done'")
+        assert headless.wait_for(browser, "document.body.dataset.thumbs == '3'")  # the new frame's picture too
+        assert browser.execute_script("return document.body.dataset.frame") == "1"
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(10)

@@ -9,9 +9,14 @@ const state = {
   timer: null, exposure: 0, images: new Map(), thumbsLoaded: 0,
 };
 const PREFETCH = 8;  // frames loaded ahead of the one shown while playing
+// How often the page asks whether the job changed (a render still running, a frame re-rendered).
+const REFRESH_MS = 2000;
 
 function fileUrl(route, frame) {
-  return `/${route}/${frame.file.split("/").map(encodeURIComponent).join("/")}`;
+  // The recorded fingerprint names the frame's version: a re-rendered frame is a new URL, never
+  // the browser's cached picture of the old one.
+  const version = frame.fingerprint ? `?v=${frame.fingerprint}` : "";
+  return `/${route}/${frame.file.split("/").map(encodeURIComponent).join("/")}${version}`;
 }
 
 function showError(text) {
@@ -37,7 +42,8 @@ function frameImage(i) {
   let img = state.images.get(key);
   if (!img) {
     img = new Image();
-    img.src = `${fileUrl("frame", frame)}?exposure=${state.exposure}`;
+    const url = fileUrl("frame", frame);
+    img.src = `${url}${url.includes("?") ? "&" : "?"}exposure=${state.exposure}`;
     img.onerror = () => { img.failed = true; };
     state.images.set(key, img);
   }
@@ -142,7 +148,7 @@ async function copyText(text) {
   }
 }
 
-async function updateCommand() {
+async function updateCommand(copy = true) {
   for (const cell of document.querySelectorAll(".cell")) {
     cell.classList.toggle("selected", state.selected.has(Number(cell.dataset.index)));
   }
@@ -162,6 +168,7 @@ async function updateCommand() {
     const data = await getJson(`/api/command?frames=${encodeURIComponent(values)}`);
     command.textContent = data.command;
     command.dataset.frames = values;
+    if (!copy) return;
     await copyText(data.command).then(() => { $("copied").textContent = "copied to the clipboard"; },
       () => { $("copied").textContent = "(select and copy it: no clipboard access)"; });
   } catch (err) {
@@ -238,7 +245,7 @@ function showReport(url, title, back) {
   $("report-back").hidden = !back;
 }
 
-function showJob(job) {
+function showJob(job, index = 0, refreshed = false) {
   const counts = Object.entries(job.counts).filter(([, n]) => n).map(([s, n]) => `${n} ${s}`).join(", ");
   $("title").textContent = `${job.name}: ${job.scene ? job.scene.split("/").pop() : "unknown scene"}`;
   document.title = `render-anim view: ${job.name}`;
@@ -252,11 +259,35 @@ function showJob(job) {
     href: `/?report=${encodeURIComponent(r.name)}`, textContent: `check report ${r.name}`, title: r.title,
   })));
   state.frames = job.frames.map((f) => ({ ...f, hasFile: f.has_file }));
+  state.selected = new Set([...state.selected].filter((i) => i < state.frames.length));
   $("scrub").max = String(Math.max(0, state.frames.length - 1));
   $("job").hidden = false;
   buildSheet();
-  if (state.frames.length) show(0);
-  updateCommand();
+  if (state.frames.length) show(Math.min(index, state.frames.length - 1));
+  updateCommand(!refreshed);  // a refresh does not copy to the clipboard behind the user's back
+}
+
+function jobKey(job) {
+  return JSON.stringify([job.frames.map((f) => [f.file, f.state, f.fingerprint]), job.fps, job.problems]);
+}
+
+async function refresh() {
+  // The job as the folder says now: redrawn only when a frame's state or version changed (a
+  // render still running, a frame re-rendered), keeping the frame shown and the selection.
+  if (!state.job || document.hidden) return;
+  let job;
+  try {
+    job = await getJson("/api/job");
+  } catch (err) {
+    return;  // the folder is being written, or the server is gone: the next try says
+  }
+  if (jobKey(job) === jobKey(state.job)) return;
+  state.job = job;
+  state.images.clear();
+  state.thumbsLoaded = 0;
+  showJob(job, state.index, true);
+  if (state.timer) setPlaying(true);  // the new frame count
+  document.body.dataset.refreshed = String(Number(document.body.dataset.refreshed || 0) + 1);
 }
 
 async function main() {
@@ -297,6 +328,7 @@ async function main() {
     } else {
       state.job = job;
       showJob(job);
+      setInterval(refresh, REFRESH_MS);
     }
     document.body.dataset.ready = job.kind;
   } catch (err) {
