@@ -50,8 +50,8 @@ class DryRunReport:
     job_file: bool  # the output folder has a job file (its settings are this run's unless overridden)
     plan_frames: int | None  # frames in the job file's plan with this run's (None: no job file)
     frames: int
-    first: float
-    last: float
+    first: float  # the smallest frame (the frames in order of value, not as the spec lists them)
+    last: float  # the largest
     step: float | None  # the even step between the sorted frames; None: uneven (see spec)
     spec: str
     current: int  # would be skipped
@@ -68,7 +68,7 @@ class DryRunReport:
     variant_reason: str
     workers: int
     executor: str
-    first_file: str
+    first_file: str  # the file names of `first` and `last`
     last_file: str
     movie: dict[str, Any] | None
     calibration_frames: list[float] = field(default_factory=list)
@@ -180,6 +180,9 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
         executor = f"local processes, {spec.threads} thread(s) each"
     workers = max(1, min(workers, len(todo) or 1))  # a run starts no more workers than frames to render
     s = job.settings
+    # The range by value, whatever order the spec was typed in (`5-1`, `0:1:0.1,0.05`): the
+    # report says where the frames start and end and how the first and last files are named.
+    ordered = sorted(frames)
     movie = None
     if job.movie is not None:
         movie = {"path": str(job.out.parent / f"{job.out.name}.{job.movie.format}"), "format": job.movie.format,
@@ -187,12 +190,12 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
     report = DryRunReport(
         scene=str(job.scene_path), out=str(job.out), out_exists=job.out.exists(),
         job_file=job_path(job.out).exists(), plan_frames=len(set(record.plan()) | set(frames)) if record else None,
-        frames=len(frames), first=frames[0], last=frames[-1], step=_even_step(frames), spec=frames_spec(frames),
+        frames=len(frames), first=ordered[0], last=ordered[-1], step=_even_step(frames), spec=frames_spec(frames),
         current=len(frames) - len(todo), to_render=len(todo), resolution=tuple(resolution_of(first_pose, s)),
         spp=s.spp, max_depth=s.max_depth, denoise=s.denoise, denoise_quality=s.denoise_quality if s.denoise else None,
         integrator=s.integrator, time_limit=s.time_limit, motion_blur=job.motion_blur, variant=choice.variant,
-        variant_reason=choice.reason, workers=workers, executor=executor, first_file=naming.filename(frames[0]),
-        last_file=naming.filename(frames[-1]), movie=movie, problems=problems)
+        variant_reason=choice.reason, workers=workers, executor=executor, first_file=naming.filename(ordered[0]),
+        last_file=naming.filename(ordered[-1]), movie=movie, problems=problems)
     if todo:
         _calibrate(job, todo, report, InProcess, LocalWorkers)
     return report

@@ -21,16 +21,6 @@ MAX_FRAMES = 1_000_000
 MAX_DECIMALS = 9
 
 
-def _number(text: str, spec: str) -> Decimal:
-    try:
-        value = Decimal(text.strip())
-    except InvalidOperation:
-        raise RenderError(f"frame spec {spec!r}: {text.strip()!r} is not a number") from None
-    if not value.is_finite():
-        raise RenderError(f"frame spec {spec!r}: {text.strip()!r} is not a finite number")
-    return value
-
-
 _NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
 # start-end[xstep]: the "-" between the ends is the first one after the start's own sign.
 _INCLUSIVE = re.compile(rf"\s*(-?{_NUMBER})\s*-\s*(-?{_NUMBER})\s*(?:x\s*(-?{_NUMBER}))?\s*")
@@ -38,20 +28,40 @@ _FORMS = ("expected a frame (12.5), an inclusive range start-end[xstep] (1-10, 1
           "or a half-open range start:stop[:step] (0:24:0.5)")
 
 
+def _error(spec: str, what: str) -> RenderError:
+    """A frame spec error that also lists the accepted forms: whatever went wrong, the user sees
+    how to write it (a typo in one form is often the other form half-remembered)."""
+    return RenderError(f"frame spec {spec!r}: {what}; {_FORMS}")
+
+
+def _number(text: str, spec: str, part: str) -> Decimal:
+    """The finite number `text`, one field of the item `part` of `spec`."""
+    text = text.strip()
+    if not text:  # `1:`, `:5`, `0:2:`: an end or the step left out
+        raise _error(spec, f"{part!r} is missing a number")
+    try:
+        value = Decimal(text)
+    except InvalidOperation:
+        raise _error(spec, f"{text!r} is not a number") from None
+    if not value.is_finite():
+        raise _error(spec, f"{text!r} is not a finite number")
+    return value
+
+
 def _count(count: int, spec: str) -> None:
     if count > MAX_FRAMES:
-        raise RenderError(f"frame spec {spec!r}: {count} frames (more than {MAX_FRAMES})")
+        raise _error(spec, f"{count} frames (more than {MAX_FRAMES})")
 
 
 def _inclusive(match: re.Match[str], part: str, spec: str) -> list[Decimal]:
     """The frames of start-end[xstep], both ends included (when on the step's grid)."""
-    start, end = _number(match[1], spec), _number(match[2], spec)
-    step = _number(match[3], spec) if match[3] else Decimal(1)
+    start, end = _number(match[1], spec, part), _number(match[2], spec, part)
+    step = _number(match[3], spec, part) if match[3] else Decimal(1)
     if step == 0:
-        raise RenderError(f"frame spec {spec!r}: step must not be 0")
+        raise _error(spec, "step must not be 0")
     if step < 0:
-        raise RenderError(f"frame spec {spec!r}: the step of {part!r} must be positive "
-                          "(start-end[xstep] counts down by itself when start > end, e.g. 10-1)")
+        raise _error(spec, f"the step of {part!r} must be positive "
+                     "(start-end[xstep] counts down by itself when start > end, e.g. 10-1)")
     if end < start:
         step = -step  # fileseq's and the farm managers' 10-1: 10, 9, ..., 1
     count = math.floor((end - start) / step) + 1  # exact: decimal arithmetic
@@ -68,11 +78,11 @@ def parse_frames(spec: str) -> list[float]:
     frames: list[float] = []
     seen: set[float] = set()
     if not spec or not spec.strip():
-        raise RenderError("empty frame spec")
+        raise RenderError(f"empty frame spec; {_FORMS}")
     for part in spec.split(","):
         part = part.strip()
         if not part:
-            raise RenderError(f"frame spec {spec!r}: empty item between commas")
+            raise _error(spec, "empty item between commas")
         fields = part.split(":")
         inclusive = _INCLUSIVE.fullmatch(part) if len(fields) == 1 else None
         if inclusive:
@@ -83,25 +93,25 @@ def parse_frames(spec: str) -> list[float]:
             except InvalidOperation:
                 # "-" past a leading sign: meant as start-end, but not one
                 what = "is neither a frame nor a range" if "-" in part[1:] else "is not a number"
-                raise RenderError(f"frame spec {spec!r}: {part!r} {what}; {_FORMS}") from None
-            values = [_number(part, spec)]
+                raise _error(spec, f"{part!r} {what}") from None
+            values = [_number(part, spec, part)]
         elif len(fields) in (2, 3):
-            start, stop = _number(fields[0], spec), _number(fields[1], spec)
-            step = _number(fields[2], spec) if len(fields) == 3 else Decimal(1)
+            start, stop = _number(fields[0], spec, part), _number(fields[1], spec, part)
+            step = _number(fields[2], spec, part) if len(fields) == 3 else Decimal(1)
             if step == 0:
-                raise RenderError(f"frame spec {spec!r}: step must not be 0")
+                raise _error(spec, "step must not be 0")
             count = max(0, math.ceil((stop - start) / step))
             _count(count, spec)
             values = [start + k * step for k in range(count)]
             if not values:
-                raise RenderError(f"frame spec {spec!r}: range {part!r} is empty (half-open: stop is excluded)")
+                raise _error(spec, f"range {part!r} is empty (half-open: stop is excluded)")
         else:
-            raise RenderError(f"frame spec {spec!r}: {part!r} is neither a frame nor a range; {_FORMS}")
+            raise _error(spec, f"{part!r} is neither a frame nor a range")
         for v in values:
             f = float(v)
             decimals = len(format(Decimal(repr(abs(f))), "f").partition(".")[2].rstrip("0"))
             if decimals > MAX_DECIMALS:
-                raise RenderError(f"frame spec {spec!r}: frame {v} has more than {MAX_DECIMALS} decimals")
+                raise _error(spec, f"frame {v} has more than {MAX_DECIMALS} decimals")
             if f not in seen:
                 seen.add(f)
                 frames.append(f)

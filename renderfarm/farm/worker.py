@@ -61,13 +61,16 @@ def stops_the_run(exc: BaseException) -> bool:
 
 
 def describe_error(exc: BaseException) -> str:
-    """An error as the user reads it: our own errors (bad input, I/O) by their message; anything
-    else, an internal fault, also says where it was raised, for the bug report (no traceback)."""
+    """An error as the user reads it: our own errors (bad input, I/O) and a full or read-only disk
+    (stops_the_run) by their message; anything else, an internal fault, also says where it was
+    raised, for the bug report (no traceback)."""
     from bsdl.errors import BSDLError
     from renderfarm.errors import RenderError
 
     text = f"{type(exc).__name__}: {exc}"
-    if isinstance(exc, (RenderError, BSDLError)) or exc.__traceback__ is None:
+    # A full or read-only disk is the machine's state, not a fault in the code: where it was
+    # raised would only suggest a bug report.
+    if isinstance(exc, (RenderError, BSDLError)) or exc.__traceback__ is None or stops_the_run(exc):
         return text
     where = traceback.extract_tb(exc.__traceback__)[-1]
     return f"{text} (raised at {Path(where.filename).name}:{where.lineno} in {where.name})"

@@ -6,7 +6,9 @@ each worker uses; the OpenEXR package has no such problem and keeps custom heade
 
 from __future__ import annotations
 
+import errno
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -58,7 +60,42 @@ def write_exr(path: str | os.PathLike[str], rgba: np.ndarray, metadata: dict[str
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     header.update({k: _header_value(v) for k, v in metadata.items()})
     with atomic_path(path, ".exr.tmp") as tmp, OpenEXR.File(header, channels) as f:
-        f.write(str(tmp))
+        try:
+            f.write(str(tmp))
+        except RuntimeError as exc:
+            # While the partial file is still there: the folder's free space is what it ran out of.
+            error = _write_os_error(exc, path, Path(tmp).parent)
+            if error is None:
+                raise
+            raise error from exc
+
+
+# The OS errors a failed write is recognised as (first match wins). The OpenEXR package raises
+# RuntimeError('Failed to write pixel data to image file "...". No space left on device.'): the
+# OS's words (strerror) but no errno, so the farm (farm.worker.stops_the_run), which stops a run
+# on a full or read-only disk instead of failing every later frame, would not know it.
+_WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EACCES, errno.EIO)
+
+
+def _write_os_error(exc: RuntimeError, path: str | os.PathLike[str], folder: Path) -> OSError | None:
+    """The OSError (errno set, naming the frame's file) that the OpenEXR package's RuntimeError
+    `exc` stands for: by the OS's words in its message, else by the file system of `folder`
+    (read-only, or not a free block left); None when it is not the disk's fault."""
+    message = str(exc)
+    for code in _WRITE_ERRNOS:
+        if os.strerror(code) in message:
+            return OSError(code, os.strerror(code), str(path))
+    try:
+        fs = os.statvfs(folder)
+    except OSError:
+        return None
+    if fs.f_flag & os.ST_RDONLY:
+        code = errno.EROFS
+    elif fs.f_bavail == 0 or fs.f_favail == 0:
+        code = errno.ENOSPC
+    else:
+        return None
+    return OSError(code, os.strerror(code), str(path))
 
 
 def read_exr(path: str | os.PathLike[str], layer: str | None = None) -> tuple[np.ndarray, dict[str, Any]]:

@@ -34,6 +34,8 @@ from .tonemap import to_display8
 from .views import DEFAULT_VIEW, check_view, header_view
 
 FORMATS = ("mp4", "mpg")
+# The highest frame rate a movie may ask for (MovieSettings; the job file and the options check it too).
+MAX_FPS = 1000.0
 
 # The only frame rates MPEG-1 video allows (ffmpeg: "MPEG-1/2 does not support 12/1 fps").
 MPEG1_RATES: tuple[Fraction, ...] = (
@@ -69,6 +71,10 @@ class MovieSettings:
     def __post_init__(self) -> None:
         if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps) and self.fps > 0):
             raise MovieError(f"movie fps must be a positive number, got {self.fps!r}")
+        # Above this no display or player shows the frames, and the encoders cannot keep the rate
+        # (1e9 fps came out as a 1001k fps file: the mp4 time base rounds it): a typo, refused.
+        if self.fps > MAX_FPS:
+            raise MovieError(f"movie fps must be at most {MAX_FPS:g}, got {self.fps:g}")
         if self.format not in FORMATS:
             raise MovieError(f"movie format must be one of {', '.join(FORMATS)}, got {self.format!r}")
         if not math.isfinite(self.exposure):

@@ -95,3 +95,25 @@ def test_a_job_that_cannot_run_fails_the_dry_run_as_the_render_would(tmp_path: P
     with pytest.raises(RenderError, match="camera"):
         dry_run(job, None)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("spec", "first", "last", "step", "words"), [
+    ("0:1:0.1,0.05", 0.0, 0.9, None, "11 (0 to 0.9: "),
+    ("5-1", 1.0, 5.0, 1.0, "5 (1 to 5, step 1: 1-5)"),
+])
+def test_the_range_and_the_names_follow_the_frames_values_not_the_typed_order(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, spec: str, first: float, last: float, step: float | None,
+        words: str) -> None:
+    """The first and last frame (and file) are the smallest and largest, whatever order the spec
+    lists them in (a value appended after a range, a range counting down)."""
+    import renderfarm.farm.dryrun as dryrun
+
+    monkeypatch.setattr(dryrun, "_calibrate", lambda *args: None)  # the plan only: no render
+    job = RenderJob.for_scene(parse(SWING), TINY, frames=spec, out=tmp_path / "swing",
+                              executor=LocalWorkers(workers=1), movie=None)
+    report = dry_run(job, None)
+    naming = job.frame_naming()
+    assert (report.first, report.last, report.step) == (first, last, step)
+    assert (report.first_file, report.last_file) == (naming.filename(first), naming.filename(last))
+    text = report.text()
+    assert words in text and f"names:      {naming.filename(first)} ... {naming.filename(last)}" in text, text

@@ -487,3 +487,112 @@ def test_another_scene_into_a_used_folder_is_refused_unless_forced(tmp_path: Pat
     assert manifest.recorded_scene == str(second.resolve())
     assert sorted(f for f, _ in manifest.done_frames()) == [0.0, 1.0]
     assert json.loads(r.stdout.splitlines()[-1])["movie"]  # of the two new frames only
+
+
+# --- a really full disk (bug: OpenEXR's RuntimeError was not recognised as one) -----------------
+
+@pytest.fixture
+def small_disk(tmp_path: Path):  # noqa: ANN201 - a generator fixture
+    """A 300 KiB tmpfs mounted at tmp_path/"disk" (a real file system that fills up), unmounted
+    afterwards; the test is skipped where mounting one is not permitted (not root, a container
+    without CAP_SYS_ADMIN)."""
+    import shutil
+
+    folder = tmp_path / "disk"
+    folder.mkdir()
+    if os.geteuid() != 0 or not shutil.which("mount"):
+        pytest.skip("mounting a small tmpfs (a disk that fills up) needs root and mount(8)")
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=300k", "tmpfs", str(folder)], capture_output=True,
+                       text=True)
+    if r.returncode != 0:
+        pytest.skip(f"mounting a small tmpfs is not permitted here: {r.stderr.strip()}")
+    try:
+        yield folder
+    finally:
+        if subprocess.run(["umount", str(folder)], capture_output=True).returncode != 0:
+            subprocess.run(["umount", "-l", str(folder)], capture_output=True)  # busy: detach it anyway
+
+
+def test_an_exr_that_does_not_fit_on_the_disk_is_an_enospc_os_error(small_disk: Path) -> None:
+    """OpenEXR says RuntimeError('Failed to write pixel data ... No space left on device.');
+    write_exr raises it as OSError ENOSPC naming the frame, which stops the run, worded without
+    the 'raised at' of an internal fault, and leaves no partial file."""
+    from renderfarm.farm.worker import describe_error, stops_the_run
+    from renderfarm.io.exr import write_exr
+
+    noise = np.random.default_rng(1).random((256, 256, 4), dtype=np.float32)  # ~1 MiB: cannot compress to 300k
+    with pytest.raises(OSError) as info:
+        write_exr(small_disk / "big.exr", noise, {})
+    err = info.value
+    assert err.errno == 28 and err.filename == str(small_disk / "big.exr")
+    assert isinstance(err.__cause__, RuntimeError) and "No space left on device" in str(err.__cause__)
+    assert stops_the_run(err)
+    assert describe_error(err) == f"OSError: [Errno 28] No space left on device: '{small_disk / 'big.exr'}'"
+    assert list(small_disk.iterdir()) == []
+
+
+@pytest.mark.parametrize(("message", "free", "read_only", "code"), [
+    ('Cannot open image file "x". Read-only file system.', 10, False, 30),
+    ('Failed to write pixel data to image file "x". Disk quota exceeded.', 10, False, 122),
+    ('Failed to write pixel data to image file "x".', 0, False, 28),  # no words: the folder's free blocks
+    ('Failed to write pixel data to image file "x".', 10, True, 30),  # no words: the folder's read-only flag
+    ('Failed to write pixel data to image file "x".', 10, False, None),  # not the disk: as it was raised
+])
+def test_the_exr_writers_disk_errors_are_recognised(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, message: str,
+                                                    free: int, read_only: bool, code: int | None) -> None:
+    """The forms of OpenEXR's RuntimeError a full, read-only or over-quota disk gives (a fake
+    writer raises them; statvfs is faked where the message does not say)."""
+    import OpenEXR
+
+    from renderfarm.farm.worker import stops_the_run
+    from renderfarm.io import exr
+
+    class FailingFile:
+        def __init__(self, *args: object) -> None:
+            pass
+
+        def __enter__(self) -> FailingFile:
+            return self
+
+        def __exit__(self, *args: object) -> None:
+            pass
+
+        def write(self, path: str) -> None:
+            raise RuntimeError(message)
+
+    real = os.statvfs(tmp_path)
+    fake = os.statvfs_result((*real[:4], free, real[5], real[6], free, real[8] | (os.ST_RDONLY if read_only else 0),
+                              real[9]))
+    monkeypatch.setattr(OpenEXR, "File", FailingFile)
+    monkeypatch.setattr(exr.os, "statvfs", lambda folder: fake)
+    with pytest.raises((OSError, RuntimeError)) as info:
+        exr.write_exr(tmp_path / "f.exr", np.zeros((2, 2, 4), np.float32), {})
+    if code is None:
+        assert type(info.value) is RuntimeError and not stops_the_run(info.value)
+    else:
+        assert isinstance(info.value, OSError) and info.value.errno == code and stops_the_run(info.value)
+    assert list(tmp_path.iterdir()) == []  # the temporary file removed
+
+
+def test_a_really_full_disk_stops_the_run_and_a_rerun_resumes_once_there_is_room(tmp_path: Path,
+                                                                                  small_disk: Path) -> None:
+    """QA's case without the test hook: frames into a 300k tmpfs fill it; the run stops at the
+    first frame that does not fit (not 27 failures one after another), with the reason and no
+    traceback; grown, the same command renders only the rest."""
+    scene = write_scene(tmp_path)
+    out = small_disk / "out"
+    args = (str(scene), "--frames", "0:40", "--spp", "2", "--resolution", "48x48", "--workers", "1", "--out",
+            str(out), "--no-movie", "--log-json")
+    r = cli(*args)
+    assert r.returncode == 1, r.stderr
+    assert "the run stopped: OSError: [Errno 28] No space left on device" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and "raised at" not in r.stderr, r.stderr
+    summary = json.loads(r.stdout.splitlines()[-1])
+    rendered = sorted(summary["rendered"])
+    assert rendered and 1 <= len(summary["failed"]) <= 2, summary
+    assert len(rendered) + len(summary["failed"]) + len(summary["not_rendered"]) == 40
+    assert subprocess.run(["mount", "-o", "remount,size=32m", str(small_disk)]).returncode == 0
+    r = cli(*args)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert sorted(summary["skipped"]) == rendered and len(summary["rendered"]) == 40 - len(rendered)

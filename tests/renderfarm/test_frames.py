@@ -248,3 +248,27 @@ def test_inclusive_range_is_start_plus_k_step_to_end(start: Decimal, end: Decima
     # inclusive: no frame beyond end, and one more step would pass it
     last = start + (count - 1) * signed
     assert (last <= end < last + step) if signed > 0 else (last - step < end <= last)
+
+
+@pytest.mark.parametrize(("spec", "message"), [
+    ("1:", "'1:' is missing a number"),
+    (":5", "':5' is missing a number"),
+    ("0:2:", "'0:2:' is missing a number"),
+    ("0:abc", "'abc' is not a number"),
+    ("0:inf", "not a finite number"),
+    ("0:10:0", "step must not be 0"),
+    ("1-10x-1", "must be positive"),
+    ("5:5", "is empty"),
+    ("1,,2", "empty item between commas"),
+    (f"0:{MAX_FRAMES + 1}", "more than"),
+    ("0.1234567891", "more than 9 decimals"),
+    ("", "empty frame spec"),
+])
+def test_every_frame_spec_error_shows_the_accepted_forms(spec: str, message: str) -> None:
+    """Not only an unknown form: a range missing an end (`1:`), a zero step, an empty range...
+    each says what is wrong and how a spec is written."""
+    with pytest.raises(RenderError) as info:
+        parse_frames(spec)
+    text = str(info.value)
+    assert message in text
+    assert "start-end[xstep] (1-10, 1-10x2)" in text and "start:stop[:step] (0:24:0.5)" in text

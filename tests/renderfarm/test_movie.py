@@ -304,3 +304,20 @@ def test_missing_ffmpeg_says_how_to_fix(tmp_path: Path, monkeypatch: pytest.Monk
     with pytest.raises(MovieError, match="cannot run ffmpeg"):
         assemble(frames, tmp_path / "x.mp4", MovieSettings())
     assert not (tmp_path / "x.mp4").exists() and _hidden_files(tmp_path) == []
+
+
+@pytest.mark.parametrize("fps", [1e9, movie.MAX_FPS * 1.001, 1e6])
+def test_a_frame_rate_above_the_bound_is_refused(fps: float) -> None:
+    """1e9 fps was accepted and written as a 1001k fps file: no player shows that, it is a typo."""
+    with pytest.raises(MovieError, match=re.escape(f"movie fps must be at most {movie.MAX_FPS:g}, got {fps:g}")):
+        MovieSettings(fps=fps)
+
+
+@pytest.mark.integration
+def test_the_highest_frame_rate_is_written_as_asked(tmp_path: Path) -> None:
+    """MAX_FPS itself is allowed and the file has that rate (ffmpeg says 1k fps), every frame in it."""
+    frames = _write_frames(tmp_path, [0, 1, 2])
+    out = tmp_path / "fast.mp4"
+    report = assemble(frames, out, MovieSettings(fps=movie.MAX_FPS))
+    assert report.fps == movie.MAX_FPS and report.frame_count == 3 and len(_decode(out)) == 3
+    assert f"{movie.MAX_FPS / 1000:g}k fps" in _probe(out)[3]
