@@ -1,6 +1,7 @@
 """Contact sheets: a job's frames as thumbnails in a grid, each frame's value under it, failed,
-stale and missing frames marked; one PNG for mail and CI artefacts (`render-anim sheet`), and the
-thumbnails the viewer's page shows (`render-anim view`).
+stale and missing frames marked; one image for mail and CI artefacts (`render-anim sheet`: PNG, or
+the format its file's suffix names, JPEG, WebP, ..., written by Pillow), and the thumbnails the
+viewer's page shows (`render-anim view`).
 
 Thumbnails are made by renderfarm.io.stills.write_still (each frame through the view its EXR
 records, shrunk in linear light) and cached in the output folder's `.thumbnails/`, one PNG per
@@ -23,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from renderfarm.errors import RenderError
+
 THUMBNAIL_DIR = ".thumbnails"
 DEFAULT_THUMBNAIL = 160  # pixels on the longer side: 8 across fit a mail or a CI page
 
@@ -35,6 +38,8 @@ MARKS: dict[str, tuple[tuple[int, int, int], str]] = {
     "missing": ((150, 150, 150), "missing"),
     "never": ((110, 110, 110), "never rendered"),
 }
+# Pillow's save options for lossy formats: text and thin borders stay sharp at this quality.
+SAVE_OPTIONS: dict[str, dict[str, int]] = {"JPEG": {"quality": 92}, "WEBP": {"quality": 92}}
 BACKGROUND = (32, 32, 32)
 TEXT = (220, 220, 220)
 
@@ -180,10 +185,42 @@ def render_sheet(cells: Sequence[SheetCell], *, title: str = "", cell: int = DEF
     return np.asarray(sheet)
 
 
+def sheet_format(path: str | os.PathLike[str]) -> str:
+    """The image format the suffix of `path` names ("PNG", "JPEG", "WEBP", ...: one Pillow
+    writes), or a RenderError for a suffix that names none (a sheet is never written in one
+    format under another's name)."""
+    from PIL import Image
+
+    Image.init()  # every plugin registered, not only the few Pillow loads up front
+    suffix = Path(path).suffix.lower()
+    found = Image.registered_extensions().get(suffix)
+    if found is None or found not in Image.SAVE:
+        why = f"its suffix {suffix!r} names no format Pillow writes" if suffix else "it has no suffix"
+        raise RenderError(f"{path}: cannot tell which image format to write ({why}); name it .png, .jpg or .webp")
+    return found
+
+
 def write_sheet(path: str | os.PathLike[str], cells: Sequence[SheetCell], *, title: str = "",
                 cell: int = DEFAULT_THUMBNAIL, columns: int | None = None) -> SheetLayout:
-    """render_sheet written as the PNG `path` (atomically); returns its layout."""
+    """render_sheet written as the image `path` (atomically) in the format its suffix names
+    (sheet_format); returns its layout."""
+    from PIL import Image
+
+    from .atomic import atomic_path
     from .tonemap import write_png
 
-    write_png(path, render_sheet(cells, title=title, cell=cell, columns=columns))
+    fmt = sheet_format(path)
+    image = render_sheet(cells, title=title, cell=cell, columns=columns)
+    if fmt == "PNG":
+        write_png(path, image)
+    else:
+        try:
+            with atomic_path(path, Path(path).suffix + ".tmp") as tmp:
+                Image.fromarray(image).save(tmp, format=fmt, **SAVE_OPTIONS.get(fmt, {}))
+        except (KeyError, ValueError, OSError) as err:
+            if isinstance(err, OSError) and err.errno is not None:
+                raise  # the disk's error (full, read-only): the caller's to report, as for a PNG
+            # A format Pillow names but cannot write an RGB picture in (a plugin it lacks, a 1-bit one).
+            raise RenderError(f"{path}: Pillow cannot write a sheet as {fmt} ({err}); name it .png, .jpg or "
+                              ".webp") from None
     return layout_for(len(cells), cell, columns)

@@ -67,6 +67,7 @@ def folder_json(folder: Path, *, check_current: bool = True) -> dict[str, Any]:
     """The viewer's /api/job: for a render folder, renderfarm.farm.status's JSON with "kind":
     "job", the folder's "name", the "fps" to play at, each frame's "label" and "has_file", and the check
     "reports" of its scene; for a report folder {"kind": "report", "name", "title"}."""
+    from renderfarm.farm.manifest import Manifest
     from renderfarm.farm.status import job_status
 
     folder = Path(folder)
@@ -74,13 +75,37 @@ def folder_json(folder: Path, *, check_current: bool = True) -> dict[str, Any]:
         return {"kind": "report", "name": folder.name, "title": report_title(folder)}
     status = job_status(folder, check_current=check_current)
     data = status.to_json()
+    manifest = Manifest(folder)
     for entry in data["frames"]:
         entry["label"] = frame_label(entry["frame"])
-        # A failed frame may keep the file of an earlier render: the page shows what there is.
-        entry["has_file"] = entry["state"] not in ("missing", "never") and (folder / entry["file"]).is_file()
+        # A failed frame may keep the file of an earlier render: the page shows what there is, if
+        # it is intact (an emptied or overwritten EXR has no picture to show, only an error).
+        entry["has_file"] = entry["state"] not in ("missing", "never") and manifest.intact(entry["file"])
     data.update(kind="job", name=folder.resolve().name, fps=job_fps(status.record),
                 reports=find_reports(folder, status.scene))
     return data
+
+
+def requested_frames(folder: Path, spec: str) -> list[float]:
+    """The frames of the frame spec `spec` (renderfarm.farm.frames; empty: none), each of which
+    the job in `folder` has (its plan, or a frame its manifest records): a RenderError naming
+    those it has not, since a command for them would render frames outside the job."""
+    from renderfarm.farm.frames import parse_frames
+    from renderfarm.farm.jobfile import frames_spec
+    from renderfarm.farm.status import job_status
+
+    if not spec.strip():
+        return []
+    frames = parse_frames(spec)
+    known = {f.frame for f in job_status(folder, check_current=False).frames}
+    unknown = [f for f in frames if f not in known]
+    if unknown:
+        def short(values: list[float]) -> str:  # a spec of irregular frames can be long
+            text = frames_spec(values)
+            return text if len(text) <= 120 else text[:120].rsplit(",", 1)[0] + f",... ({len(values)} frames)"
+
+        raise RenderError(f"frame(s) {short(unknown)} not in the job (its frames: {short(sorted(known)) or 'none'})")
+    return frames
 
 
 def rerender_command(folder: Path, frames: list[float]) -> str:
@@ -106,15 +131,16 @@ class JobSheet:
 
 
 def sheet_cells(folder: Path, frames: list[dict[str, Any]], cell: int) -> list[Any]:
-    """SheetCells of status frames (FrameState.to_json() dicts): a thumbnail for each whose
-    EXR is on disk and readable (a failed frame may still have one from an earlier run)."""
+    """SheetCells of status frames (folder_json's, or FrameState.to_json() dicts): a thumbnail for
+    each whose EXR is on disk, intact and readable (a failed frame may still have one from an
+    earlier run)."""
     from renderfarm.io.sheet import SheetCell, thumbnail
 
     cells = []
     for f in frames:
         exr = Path(folder) / f["file"]
         image = None
-        if f["state"] in ("done", "stale", "failed") and exr.is_file():
+        if f.get("has_file", f["state"] in ("done", "stale", "failed") and exr.is_file()):
             try:
                 image = thumbnail(exr, cell)
             except RenderError:
@@ -132,13 +158,15 @@ def sheet_title(data: dict[str, Any]) -> str:
 
 def write_job_sheet(folder: Path, dest: Path | None = None, *, cell: int | None = None,
                     columns: int | None = None) -> JobSheet:
-    """The contact sheet of the render folder `folder` as one PNG, `dest` (default: beside it,
-    <folder>-sheet.png)."""
-    from renderfarm.io.sheet import DEFAULT_THUMBNAIL, write_sheet
+    """The contact sheet of the render folder `folder` as one image, `dest` (default: beside it,
+    <folder>-sheet.png) in the format its suffix names (renderfarm.io.sheet.sheet_format)."""
+    from renderfarm.io.sheet import DEFAULT_THUMBNAIL, sheet_format, write_sheet
 
     folder = Path(folder)
     if is_report_folder(folder):
         raise RenderError(f"{folder} is a check report, not a render folder: open it with render-anim view")
+    if dest is not None:
+        sheet_format(dest)  # an unknown suffix is refused before any thumbnail is made
     data = folder_json(folder)
     if not data["frames"]:
         raise RenderError(f"{folder}: no frames recorded yet, nothing to put on a sheet")

@@ -6,7 +6,8 @@ Routes (GET):
     /                        the page (static/index.html); /static/NAME its script and style
     /api/job                 the folder: renderfarm.viewer.jobdata.folder_json (the status JSON
                              of `render-anim status --json`, plus kind, name, fps, labels, reports)
-    /api/command?frames=A,B  {"command": the exact command that re-renders those frames, "spec"}
+    /api/command?frames=SPEC {"command": the exact command that re-renders those frames (a frame
+                             spec, `2,3` or `0-5`, of frames the job has), "spec"}
     /api/frame/FILE          what FILE's EXR header records (variant, view, versions, ...) and its size
     /thumb/FILE              FILE's cached thumbnail (renderfarm.io.sheet.thumbnail)
     /frame/FILE?exposure=S   FILE at full size through its recorded view, S stops brighter
@@ -207,11 +208,9 @@ class ViewerHandler(BaseHTTPRequestHandler):
         elif path == "/api/job":
             self._send_json(jobdata.folder_json(server.folder))
         elif path == "/api/command":
-            frames = [float(x) for x in ",".join(query.get("frames", [])).split(",") if x.strip()]
-            if not all(math.isfinite(f) for f in frames):
-                raise ValueError("frames must be finite numbers")
             from renderfarm.farm.jobfile import frames_spec
 
+            frames = jobdata.requested_frames(server.folder, ",".join(query.get("frames", [])))
             self._send_json({"command": jobdata.rerender_command(server.folder, frames),
                              "spec": frames_spec(frames) if frames else None})
         elif path.startswith("/api/frame/"):

@@ -99,3 +99,37 @@ def test_thumbnails_are_cached_until_the_frame_changes(job: Path) -> None:
     os.utime(exr, ns=(stat.st_atime_ns, stat.st_mtime_ns + 5_000_000_000))  # re-rendered: a new file time
     assert thumbnail(exr, 32) == first
     assert first.stat().st_ino != made[0] and first.stat().st_mtime_ns == exr.stat().st_mtime_ns
+
+
+def test_the_sheet_is_written_in_the_format_its_suffix_names(job: Path, tmp_path: Path) -> None:
+    """QA: `sheet DIR -o s.jpg` wrote PNG bytes under a .jpg name. Each suffix Pillow writes gets its
+    format; a suffix that names none is refused before anything is made or written."""
+    for name, fmt in (("s.jpg", "JPEG"), ("s.JPEG", "JPEG"), ("s.webp", "WEBP"), ("s.png", "PNG")):
+        r = CliRunner().invoke(main, ["sheet", str(job), "-o", str(tmp_path / name), "--size", "64"])
+        assert r.exit_code == 0, r.output
+        with Image.open(tmp_path / name) as image:
+            assert image.format == fmt and image.size == layout_for(5, 64).size, name
+    for name in ("s.xyz", "sheet"):
+        r = CliRunner().invoke(main, ["sheet", str(job), "-o", str(tmp_path / name)])
+        assert r.exit_code == 2 and "cannot tell which image format to write" in r.output, r.output
+        assert "name it .png, .jpg or .webp" in r.output and "Traceback" not in r.output
+        assert not (tmp_path / name).exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.JPEG", "s.jpg", "s.png", "s.webp"]  # no temporary left
+
+
+def test_an_emptied_frame_is_no_done_frame_on_the_sheet(job: Path, tmp_path: Path) -> None:
+    """QA: an emptied EXR (`: > frame.exr`) counted as done and current. It is missing, drawn as a
+    gap (no thumbnail: it has no picture)."""
+    damaged = tmp_path / "damaged"
+    shutil.copytree(job, damaged, ignore=shutil.ignore_patterns(THUMBNAIL_DIR))
+    frame1 = next(f for f in job_status(damaged, check_current=False).frames if f.frame == 1.0)
+    (damaged / frame1.file).write_bytes(b"")
+    r = CliRunner().invoke(main, ["sheet", str(damaged), "--columns", "5", "-o", str(tmp_path / "s.png")])
+    assert r.exit_code == 0, r.output
+    assert "(5 x 1 frames: 2 done, 1 failed, 2 missing)" in r.output
+    image = np.asarray(Image.open(tmp_path / "s.png").convert("RGB")).astype(int)
+    left, top, right, bottom = layout_for(5, 160, 5).box(1)
+    cell = image[top:bottom, left:right]
+    assert (cell[:, 0] == MARKS["missing"][0]).all()  # the missing frame's border...
+    assert len(np.unique(cell[20:-20, 20:60].reshape(-1, 3), axis=0)) <= 6  # ...and a cross, no picture
+    assert not (damaged / THUMBNAIL_DIR / f"{Path(frame1.file).stem}.160.png").exists()

@@ -3,10 +3,14 @@ missing or never rendered, from its folder alone, with the command that finishes
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import shlex
 import shutil
 import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,10 +20,11 @@ from click.testing import CliRunner
 from bsdl.parser import parse
 from renderfarm.cli import main
 from renderfarm.errors import RenderError
+from renderfarm.farm.folderlock import LOCK_NAME, lock_holder, output_lock
 from renderfarm.farm.frames import parse_frames
 from renderfarm.farm.job import job_fingerprints, job_for_record
 from renderfarm.farm.jobfile import JobRecord, read_job, write_job
-from renderfarm.farm.manifest import FrameRecord, Manifest
+from renderfarm.farm.manifest import EXR_MAGIC, FrameRecord, Manifest
 from renderfarm.farm.naming import default_naming
 from renderfarm.farm.status import STATES, job_status
 from renderfarm.scene import backend
@@ -145,6 +150,10 @@ def test_a_scene_that_is_gone_or_broken_leaves_the_manifest_s_word(tmp_path: Pat
     assert any("is gone" in p for p in status.problems)
     result = CliRunner().invoke(main, ["status", str(out)])
     assert result.exit_code == 0 and "is gone" in result.output and "Traceback" not in result.output
+    # The headline does not call them current: nothing could say so.
+    assert "done and current" not in result.output
+    assert f"every frame is done; whether they are current is unknown: the scene {scene} is gone" in result.output
+    assert status.unchecked == f"the scene {scene} is gone" and status.to_json()["current_unknown"] == status.unchecked
 
 
 def test_a_folder_made_before_job_files_is_reported_by_its_manifest(tmp_path: Path) -> None:
@@ -158,15 +167,33 @@ def test_a_folder_made_before_job_files_is_reported_by_its_manifest(tmp_path: Pa
                                                "frame_+000007.250000.exr"]
     assert any("no job.json" in p for p in status.problems)
     assert status.finish_command is not None and "--frames 1.5" in status.finish_command
+    assert any("the command below renders with the default settings" in p for p in status.problems)
+
+
+def test_a_complete_folder_without_a_job_file_mentions_no_command(tmp_path: Path) -> None:
+    """Every recorded frame is there: no command is printed, so the note speaks of none, and the
+    headline does not call frames current that nothing was compared with."""
+    out = tmp_path / "swing"
+    shutil.copytree(BEFORE / "swing-default", out)
+    status = job_status(out)
+    assert status.finish_command is None and status.complete
+    text = status.text()
+    assert "no job.json" in text and "command below" not in text and "finish the job" not in text
+    assert "every frame is done; whether they are current is unknown: the folder has no job.json" in text
 
 
 def test_not_a_render_folder_is_an_error_without_a_traceback(tmp_path: Path) -> None:
     with pytest.raises(RenderError, match="not a render folder"):
         job_status(tmp_path)
-    for folder in (tmp_path, tmp_path / "nowhere"):
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(RenderError, match="a-file is not a folder"):
+        job_status(tmp_path / "a-file")
+    for folder, said in ((tmp_path, f"{tmp_path}: not a render folder"),
+                         (tmp_path / "nowhere", f"{tmp_path / 'nowhere'} does not exist")):
         result = CliRunner().invoke(main, ["status", str(folder)])
-        assert result.exit_code == 2 and "not a render folder" in result.output
+        assert result.exit_code == 2 and said in result.output
         assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert "not a render folder" not in CliRunner().invoke(main, ["status", str(tmp_path / "nowhere")]).output
     (tmp_path / "job.json").write_text("{not json")
     result = CliRunner().invoke(main, ["status", str(tmp_path)])
     assert result.exit_code == 2 and "unreadable job file" in result.output
@@ -192,7 +219,7 @@ def test_the_installed_command_s_exit_codes(tmp_path: Path) -> None:
 
 def test_status_of_a_1000_frame_job_is_fast(tmp_path: Path) -> None:
     """1,000 done frames, each fingerprinted as a run records it (a done frame's file only has to
-    exist), 500 more never rendered: the status takes well under a second or two here."""
+    exist and start as an EXR), 500 more never rendered: the status takes well under a second or two here."""
     out = tmp_path / "long"
     scene = parse(SWING)
     naming = default_naming("swing")
@@ -206,7 +233,7 @@ def test_status_of_a_1000_frame_job_is_fast(tmp_path: Path) -> None:
     for f in done:
         manifest.frames[naming.filename(f)] = FrameRecord(f, naming.filename(f), fingerprints[f], 1, 0.5, "done",
                                                           spp=2)
-        (out / naming.filename(f)).touch()
+        (out / naming.filename(f)).write_bytes(EXR_MAGIC)  # an EXR's start: intact (no size recorded)
     manifest.save()
     started = time.perf_counter()
     status = job_status(out, workers=4)
@@ -216,3 +243,104 @@ def test_status_of_a_1000_frame_job_is_fast(tmp_path: Path) -> None:
     assert "--frames 1000-1499" in status.finish_command
     print(f"status of 1,500 frames (1,000 fingerprinted): {seconds * 1000:.0f} ms")
     assert seconds < 5.0  # measured ~0.5 s; generous for a shared machine
+
+
+def test_an_empty_or_corrupt_exr_is_missing_and_said_to_be_damaged(tmp_path: Path) -> None:
+    """A done frame's file emptied (`: > file`), overwritten with something else or truncated is
+    not done: "missing", with the reason, in the text, the JSON, and the command renders it."""
+    out = tmp_path / "swing"
+    _render(SWING, out, "0:5")
+    naming = read_job(out).naming
+    (out / naming.filename(1.0)).write_bytes(b"")
+    (out / naming.filename(2.0)).write_bytes(b"P6\n32 32\n255\n" + bytes(3 * 32 * 32))
+    data = (out / naming.filename(3.0)).read_bytes()
+    (out / naming.filename(3.0)).write_bytes(data[: len(data) // 2])
+    (out / naming.filename(4.0)).unlink()
+    status = job_status(out)
+    assert [f.state for f in status.frames] == ["done", "missing", "missing", "missing", "missing"]
+    assert [f.error for f in status.frames] == [
+        None, "the file is damaged: it is empty", "the file is damaged: it is not an EXR",
+        f"the file is damaged: it is {len(data) // 2} bytes, {len(data)} when it was written (truncated or "
+        "overwritten)", None]
+    assert not status.complete
+    text = status.text()
+    assert "missing (recorded as done, but the file is gone): 4" in text
+    assert "missing (recorded as done, but the file is damaged: empty, truncated or not an EXR): 1-3" in text
+    args = shlex.split(status.finish_command)
+    assert sorted(parse_frames(args[args.index("--frames") + 1])) == [1.0, 2.0, 3.0, 4.0]
+    result = CliRunner().invoke(main, ["status", str(out), "--json"])
+    assert result.exit_code == 1
+    assert json.loads(result.output)["frames"][1]["error"] == "the file is damaged: it is empty"
+
+
+def test_lock_holder_tells_who_holds_the_folder_without_taking_it(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert lock_holder(out) is None and not out.exists()  # nothing created by asking
+    with output_lock(out):
+        holder = lock_holder(out)
+        assert holder is not None and holder.pid == os.getpid()
+        assert holder.text.startswith(f"render-anim (pid {os.getpid()}: ")
+        assert holder.since == pytest.approx(time.time(), abs=60)
+        assert lock_holder(out) == holder  # asking again: the lock was not taken from the holder
+    assert lock_holder(out) is None  # released: the text left in the file is no holder
+
+
+def test_a_render_starting_while_a_reader_probes_is_not_refused(tmp_path: Path) -> None:
+    """lock_holder's probe is a shared lock held for an instant: a render taking the lock at that
+    moment waits it out instead of stopping with "in use by another process"."""
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / LOCK_NAME, "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)  # a probe, caught mid-way
+        timer = threading.Timer(0.05, fcntl.flock, (fh.fileno(), fcntl.LOCK_UN))
+        timer.start()
+        try:
+            with output_lock(out):
+                assert lock_holder(out) is not None
+        finally:
+            timer.join()
+
+
+def test_status_during_a_running_render_says_so_and_offers_the_command_for_after(tmp_path: Path) -> None:
+    """QA: `status` while a render runs counted its frames in progress as never rendered and
+    offered the finishing command, which is refused while the render holds the folder. Now it
+    says a render is running (pid, since), the command is for after it ends, exit status 1."""
+    scene = _scene_copy(tmp_path)
+    out = tmp_path / "run"
+    _render(scene, out, "0:2")
+    env = {**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "2"}  # frame 2 hangs: the render runs until killed
+    proc = subprocess.Popen([sys.executable, "-m", "renderfarm.cli", str(scene), "--frames", "0:4", "--out", str(out),
+                             *TINY, "--frame-timeout", "600", "--quiet"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while (lock_holder(out) is None or read_job(out).plan() != [0.0, 1.0, 2.0, 3.0]) \
+                and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.1)
+        status = job_status(out)
+        assert status.running is not None and status.running.pid == proc.pid
+        assert not status.complete and status.counts["never"] == 2
+        text = status.text()
+        assert f"a render is running in this folder (pid {proc.pid}, since " in text
+        assert "frames not done yet may be rendering now" in text
+        assert "2 done, 0 stale, 0 failed, 0 missing, 2 not rendered yet" in text and "never" not in text
+        assert "not rendered yet (in progress or waiting, in the running render): 2,3" in text
+        assert not any(line.startswith("finish the job with") for line in text.splitlines())
+        assert f"wait for that render to end (it may finish the job itself); if frames are still left then, " \
+               f"finish the job with: {status.finish_command}" in text
+        result = CliRunner().invoke(main, ["status", str(out), "--json"])
+        assert result.exit_code == 1
+        running = json.loads(result.output)["running"]
+        assert running["pid"] == proc.pid and running["since"].endswith("Z") and str(scene) in running["holder"]
+        assert CliRunner().invoke(main, ["status", str(out)]).exit_code == 1
+    finally:
+        proc.kill()  # SIGKILL: its workers die with it, the kernel drops the lock
+        proc.wait(30)
+        proc.stderr.close()
+    deadline = time.monotonic() + 30
+    while lock_holder(out) is not None and time.monotonic() < deadline:
+        time.sleep(0.05)  # its forked workers share the lock's open file until they are gone too
+    after = job_status(out)
+    assert after.running is None and "a render is running" not in after.text()
+    assert "\nfinish the job with: " in after.text()

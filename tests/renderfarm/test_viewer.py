@@ -23,6 +23,7 @@ from PIL import Image
 
 from renderfarm.checks.golden import CheckResult, FrameCheck, compare_images, write_report
 from renderfarm.cli import main
+from renderfarm.farm.folderlock import output_lock
 from renderfarm.farm.jobfile import render_command
 from renderfarm.farm.status import job_status
 from renderfarm.viewer import headless
@@ -307,6 +308,80 @@ def test_the_page_follows_a_render_that_goes_on(browser, tmp_path: Path) -> None
                                           "'#sheet .cell')].map((c) => c.dataset.state).join() == 'done,done,done'")
         assert headless.wait_for(browser, "document.body.dataset.thumbs == '3'")  # the new frame's picture too
         assert browser.execute_script("return document.body.dataset.frame") == "1"
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(10)
+
+
+def test_the_command_route_takes_a_frame_spec_of_the_job_s_frames(viewer, render_dir: Path) -> None:  # noqa: ANN001
+    """QA: `?frames=0-5` answered "could not convert string to float: '0-5'", and `?frames=1e9` a
+    command for a frame the job does not have. A frame spec is read as everywhere else; frames
+    outside the job are refused (422), named."""
+    job = (render_dir / "swing").resolve()
+    status, _, body = get(viewer, "/api/command?frames=1-3")
+    assert status == 200
+    assert json.loads(body) == {"command": render_command(str(SCENE), job, [1.0, 2.0, 3.0]), "spec": "1-3"}
+    status, _, body = get(viewer, "/api/command?frames=0:5:2")
+    assert status == 200 and json.loads(body)["spec"] == "0-4x2"
+    for query, said in (("0-5", "frame(s) 5 not in the job (its frames: 0-4)"),
+                        ("1e9", "frame(s) 1e+09 not in the job"), ("2,3.5,7", "frame(s) 3.5,7 not in the job"),
+                        ("abc", "frame spec 'abc'"), ("nan", "not a finite number")):
+        status, _, body = get(viewer, f"/api/command?frames={query}")
+        assert status == 422 and said in json.loads(body)["error"], (query, body)
+    status, _, body = get(viewer, "/api/command?frames=")
+    assert status == 200 and json.loads(body)["spec"] is None  # no frames: the job's own command
+
+
+def test_a_damaged_frame_has_no_picture_in_the_viewer(render_dir: Path, tmp_path: Path) -> None:
+    """QA: an emptied EXR counted as done. In the viewer it is missing, with the reason, and no
+    picture is asked for; a failed frame's leftover file that is no EXR is not shown either."""
+    import shutil
+
+    folder = tmp_path / "damaged"
+    shutil.copytree(render_dir / "swing", folder, ignore=shutil.ignore_patterns(".thumbnails"))
+    frames = job_status(folder, check_current=False).frames
+    (folder / frames[1].file).write_bytes(b"")
+    (folder / frames[2].file).write_bytes(b"half a frame")  # the failed frame, as a killed writer left it
+    server, thread = start(folder)
+    try:
+        data = json.loads(get(server, "/api/job")[2])
+        assert [(f["state"], f["has_file"]) for f in data["frames"]] == [
+            ("done", True), ("missing", False), ("failed", False), ("missing", False), ("done", True)]
+        assert data["frames"][1]["error"] == "the file is damaged: it is empty"
+        assert data["counts"]["missing"] == 2 and not data["complete"]
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(10)
+
+
+def test_the_page_shows_a_running_render(browser, render_dir: Path, tmp_path: Path) -> None:  # noqa: ANN001
+    """QA: nothing said that a render was running. /api/job says who holds the folder, the page
+    says it (and offers the command for after that render ends), and follows it ending."""
+    import shutil
+
+    from selenium.webdriver.common.by import By
+
+    folder = tmp_path / "running"
+    shutil.copytree(render_dir / "swing", folder, ignore=shutil.ignore_patterns(".thumbnails"))
+    server, thread = start(folder)
+    try:
+        assert json.loads(get(server, "/api/job")[2])["running"] is None
+        browser.get(server.url)
+        assert headless.wait_for(browser, "document.body.dataset.ready") == "job"
+        assert not browser.find_element(By.ID, "running").is_displayed()
+        with output_lock(folder):  # as a render holds it
+            running = json.loads(get(server, "/api/job")[2])["running"]
+            assert running["pid"] == os.getpid() and running["since"].endswith("Z")
+            assert headless.wait_for(browser, "document.body.dataset.running == '1'")
+            text = browser.find_element(By.ID, "running").text
+            assert text.startswith(f"a render is running (pid {os.getpid()}, since ")
+            assert browser.find_element(By.ID, "command").text.startswith(
+                "# finishes the job once the running render ends:")
+        assert headless.wait_for(browser, "document.body.dataset.running == '0'")  # it ended: the page follows
+        assert not browser.find_element(By.ID, "running").is_displayed()
+        assert browser.find_element(By.ID, "command").text.startswith("# finishes the job:")
     finally:
         server.shutdown()
         server.server_close()

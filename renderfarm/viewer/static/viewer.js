@@ -154,14 +154,16 @@ async function updateCommand(copy = true) {
   }
   const chosen = [...state.selected].sort((a, b) => a - b).map((i) => state.frames[i]);
   const command = $("command");
+  // While a render holds the folder a command into it is refused: offered for after it ends.
+  const busy = state.job.running ? " once the running render ends" : "";
   if (!chosen.length) {
     $("selection-label").textContent = "no frames selected";
-    command.textContent = state.job.finish_command ? `# finishes the job:\n${state.job.finish_command}` : "";
+    command.textContent = state.job.finish_command ? `# finishes the job${busy}:\n${state.job.finish_command}` : "";
     command.dataset.frames = "";
     $("copied").textContent = "";
     return;
   }
-  $("selection-label").textContent = `${chosen.length} frame(s) selected: re-render them with`;
+  $("selection-label").textContent = `${chosen.length} frame(s) selected: re-render them${busy} with`;
   // String(number) is the shortest form that reads back as the same double, as Python's repr.
   const values = chosen.map((f) => String(f.frame)).join(",");
   try {
@@ -245,12 +247,23 @@ function showReport(url, title, back) {
   $("report-back").hidden = !back;
 }
 
+function runningText(running) {
+  // "a render is running (pid N, since TIME)": the render holding the folder (renderfarm.farm.folderlock).
+  const facts = [];
+  if (running.pid != null) facts.push(`pid ${running.pid}`);
+  if (running.since) facts.push(`since ${new Date(running.since).toLocaleString()}`);
+  return `a render is running${facts.length ? ` (${facts.join(", ")})` : ""}: frames not done yet may be rendering now`;
+}
+
 function showJob(job, index = 0, refreshed = false) {
   const counts = Object.entries(job.counts).filter(([, n]) => n).map(([s, n]) => `${n} ${s}`).join(", ");
   $("title").textContent = `${job.name}: ${job.scene ? job.scene.split("/").pop() : "unknown scene"}`;
   document.title = `render-anim view: ${job.name}`;
   $("summary").textContent = `${job.total} frame(s): ${counts || "none"}`;
   $("fps").textContent = `${job.fps} fps`;
+  $("running").textContent = job.running ? runningText(job.running) : "";
+  $("running").hidden = !job.running;
+  document.body.dataset.running = job.running ? "1" : "0";
   const problems = $("problems");
   problems.replaceChildren(...job.problems.map((p) => Object.assign(document.createElement("li"), { textContent: p })));
   problems.hidden = !job.problems.length;
@@ -268,7 +281,7 @@ function showJob(job, index = 0, refreshed = false) {
 }
 
 function jobKey(job) {
-  return JSON.stringify([job.frames.map((f) => [f.file, f.state, f.fingerprint]), job.fps, job.problems]);
+  return JSON.stringify([job.frames.map((f) => [f.file, f.state, f.fingerprint]), job.fps, job.problems, job.running]);
 }
 
 async function refresh() {
