@@ -20,6 +20,7 @@ import bsdl
 from bsdl.info import summarize
 from renderfarm.errors import RenderError
 from renderfarm.frame.quality import DEFAULT_PRESET, DENOISE_QUALITIES, PRESETS
+from renderfarm.io.movie import MAX_FPS
 from renderfarm.io.views import VIEWS
 from renderfarm.scene.backend import INTEGRATORS, VARIANTS, integrator_for
 from renderfarm.versions import __version__, versions
@@ -344,7 +345,7 @@ RENDER_OPTIONS = [
     click.option("--name", "name_pattern", default=None, metavar="PATTERN",
                  help="Frame file names: # for each digit of the frame number, as in Blender (shot_####); "
                  "default <scene stem>.#### (a new folder; an existing one keeps its names)."),
-    click.option("--fps", type=click.FloatRange(0.01), default=None, help="Movie frames per second (default 24; "
+    click.option("--fps", type=click.FloatRange(0.01, MAX_FPS), default=None, help="Movie frames per second (default 24; "
                  "recorded in the job)."),
     click.option("--format", "movie_format", type=click.Choice(["mp4", "mpg"]), default=None,
                  help="Movie format: H.264 .mp4 (default) or MPEG-1 .mpg (recorded in the job)."),
@@ -378,42 +379,62 @@ def render(scene: str, **options: Any) -> None:
     o = SimpleNamespace(**options)
     ctx = click.get_current_context()
     given = {name for name in options if ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)}
-    parsed = _parse(scene, o.strict, o.preprocessor)  # fail fast, before any worker starts
-    _RenderEvents.scene_warnings(parsed, o.log_json)  # under --log-json as "warning" events
-    job = _render_job(scene, parsed, o, given)
-    if o.dry_run:
-        from renderfarm.farm.dryrun import dry_run
+    from renderfarm.farm.progress import json_event
 
-        plan = dry_run(job, job.record)
-        click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
-        return
-    progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
     try:
-        result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
-    except KeyboardInterrupt:
-        progress.close()
-        click.echo(f"interrupted: finished frames are kept in {job.out}; run the same command to resume", err=True)
-        sys.exit(130)
-    sys.exit(_render_status(scene, result, o.log_json))
+        parsed = _parse(scene, o.strict, o.preprocessor)  # fail fast, before any worker starts
+        _RenderEvents.scene_warnings(parsed, o.log_json)  # under --log-json as "warning" events
+        job, notes = _render_job(scene, parsed, o, given)
+        for note in notes:
+            if o.log_json:
+                json_event("note", {"message": note})
+            else:
+                click.echo(f"note: {note}", err=True)
+        if o.dry_run:
+            from renderfarm.farm.dryrun import dry_run
+
+            plan = dry_run(job, job.record)
+            click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
+            return
+        progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
+        try:
+            result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
+        except KeyboardInterrupt:
+            progress.close()
+            if o.log_json:
+                json_event("interrupted", {"out": str(job.out)})
+            click.echo(f"interrupted: finished frames are kept in {job.out}; run the same command to resume",
+                       err=True)
+            sys.exit(130)
+    except (bsdl.BSDLError, RenderError, OSError) as err:
+        if o.log_json:  # the stream says why it ends; the message itself follows on standard error
+            json_event("error", {"message": err.format() if isinstance(err, bsdl.BSDLError) else
+                                 _os_error(err) if isinstance(err, OSError) else str(err)})
+        raise
+    sys.exit(_render_status(result, o.log_json))
 
 
-def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[str]):  # noqa: ANN202 - a RenderJob
-    """The RenderJob that `render`'s options describe, with the output folder's job file: its
-    settings unless an option given on the command line (`given`) overrides one; an override that
-    would mix settings in one sequence is refused (with --force the job starts afresh)."""
-    from renderfarm.farm.frames import parse_frames
+def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[str]) -> tuple[Any, list[str]]:
+    """(the RenderJob that `render`'s options describe, notes for the user), with the output
+    folder's job file (farm.jobplan: its settings unless an option given on the command line
+    overrides one; an override that would mix settings in one sequence is refused)."""
     from renderfarm.farm.job import DaskCluster, LocalWorkers, default_frames, default_out, job_for_record
-    from renderfarm.farm.jobfile import SEQUENCE_KEYS, read_job
+    from renderfarm.farm.jobfile import settings_from_options
+    from renderfarm.farm.jobplan import RunRequest, plan_run
+    from renderfarm.farm.naming import FrameNaming
     from renderfarm.farm.policy import RecyclePolicy
     from renderfarm.io.movie import MovieSettings
 
     out = Path(o.out_dir) if o.out_dir else default_out(scene)
-    record, restart = _job_record(scene, out, o, given, read_job(out))
-    frames = parse_frames(o.frames_spec) if o.frames_spec is not None else (
-        record.plan() if record.frames else default_frames(parsed))
-    if not record.frames:  # a new job: its names are decided once, for sub-frames if it has any
-        record.naming = record.naming.for_frames(frames)
-    record = record.with_frames(o.frames_spec if o.frames_spec is not None else _spec(frames))
+    values = {key: getattr(o, name) for name, key in _SEQUENCE_OPTIONS.items()}
+    values["resolution"] = _resolution(o.resolution)
+    request = RunRequest(
+        scene, out, settings_from_options(values),
+        given=frozenset(key for name, key in _SEQUENCE_OPTIONS.items() if name in given),
+        frames_spec=o.frames_spec, naming=FrameNaming.parse(o.name_pattern) if o.name_pattern is not None else None,
+        movie={key: getattr(o, name) for name, key in _MOVIE_OPTIONS.items() if getattr(o, name) is not None},
+        force=o.force, preprocessor=o.preprocessor)
+    plan = plan_run(request, lambda: default_frames(parsed))
     recycle = RecyclePolicy(o.recycle_after, o.recycle_growth << 20)
     if o.scheduler or o.cluster:
         executor = DaskCluster(o.scheduler, _cluster_size(o.scheduler, o.cluster), o.shared_output, o.threads,
@@ -422,17 +443,12 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[s
         raise RenderError("--shared-output applies only with --scheduler or --cluster")
     else:
         executor = LocalWorkers(o.workers, o.threads, recycle, o.frame_timeout)
+    record = plan.record
     movie = None if o.no_movie else MovieSettings(**record.movie, allow_gaps=o.allow_gaps,
                                                    view=record.settings.get("view"))
-    assert set(SEQUENCE_KEYS) <= set(record.settings)
-    return job_for_record(record, parsed, out, frames, executor=executor, force=o.force or restart,
-                          retries=o.retries, movie=movie, restart=restart)
-
-
-def _spec(frames: list[float]) -> str:
-    from renderfarm.farm.jobfile import frames_spec
-
-    return frames_spec(frames)
+    job = job_for_record(record, parsed, out, plan.frames, executor=executor, force=o.force or plan.restart,
+                         retries=o.retries, movie=movie, restart=plan.restart, moved_from=plan.moved_from)
+    return job, plan.notes
 
 
 # Render options that are recorded in the job file, by click parameter name -> job file key.
@@ -441,48 +457,6 @@ _SEQUENCE_OPTIONS = {"quality": "quality", "resolution": "resolution", "spp": "s
                      "seed": "seed", "motion_blur": "motion_blur", "shutter": "shutter", "compat": "compat",
                      "integrator": "integrator", "variant": "variant", "view": "view"}
 _MOVIE_OPTIONS = {"fps": "fps", "movie_format": "format", "exposure": "exposure"}
-
-
-def _job_record(scene: str, out: Path, o: SimpleNamespace, given: set[str], existing: Any) -> tuple[Any, bool]:
-    """(the job file this run renders with, whether the job starts afresh): a new folder's from
-    the options; an existing job's with the movie options given and, where a sequence setting
-    given differs, refused unless --force (then afresh with the job's settings and the new ones)."""
-    from renderfarm.farm.jobfile import JobRecord, settings_from_options
-    from renderfarm.farm.manifest import Manifest
-    from renderfarm.farm.naming import LEGACY_NAMING, FrameNaming, default_naming
-
-    values = {key: getattr(o, name) for name, key in _SEQUENCE_OPTIONS.items()}
-    values["resolution"] = _resolution(o.resolution)
-    asked = settings_from_options(values)
-    overrides = {key: asked[key] for name, key in _SEQUENCE_OPTIONS.items() if name in given}
-    naming = FrameNaming.parse(o.name_pattern) if o.name_pattern is not None else None
-    movie = {key: getattr(o, name) for name, key in _MOVIE_OPTIONS.items() if getattr(o, name) is not None}
-    scene_abs = str(Path(scene).resolve())
-    if existing is not None and existing.scene == scene_abs:
-        differences = existing.differences(overrides)
-        if naming is not None and naming.pattern != existing.naming.pattern:
-            differences.append(f"--name: the job's frames are named {existing.naming.pattern}, this run asks for "
-                               f"{naming.pattern}")
-        existing.movie.update(movie)
-        if not differences:
-            return existing, False
-        if not o.force:
-            raise RenderError(f"{out} is a job with other settings; this run would mix two in one sequence:\n  "
-                              + "\n  ".join(differences) + "\nleave these options out to render with the job's "
-                              "settings, render into another --out, or add --force to re-render the job afresh "
-                              "with the new ones")
-        settings = {**existing.settings, **overrides}
-        return JobRecord(scene_abs, settings, existing.movie, [], naming or existing.naming, o.preprocessor), True
-    if existing is not None and not o.force:  # another scene's job: the manifest's own check says so
-        raise RenderError(f"{out} holds frames rendered from {existing.scene}, not {scene_abs}; render into "
-                          "another --out, or add --force to start the folder afresh")
-    if naming is None:
-        # A folder rendered before job files keeps its frames' names; a new one gets names that
-        # sequence tools open.
-        legacy = existing is None and Manifest(out).frames
-        naming = LEGACY_NAMING if legacy else default_naming(Path(scene).stem)
-    movie = {"fps": 24.0, "format": "mp4", "exposure": 0.0, **movie}
-    return JobRecord(scene_abs, asked, movie, [], naming, o.preprocessor), existing is not None
 
 
 class _RenderEvents:
@@ -539,10 +513,16 @@ class _RenderEvents:
             _print_movie(data["report"])
 
 
-def _render_status(scene: str, result: Any, log_json: bool) -> int:
+def _render_status(result: Any, log_json: bool) -> int:
     """The exit status of a finished render (0, or 1 when frames failed or the run stopped),
     with the summary under --log-json and what to do about failures."""
+    from renderfarm.farm.jobfile import frames_spec, render_command
+
     report, out = result.farm, result.out
+    failed = sorted(report.failed)
+    # The job file holds the settings: this command renders the frames exactly as the job did
+    # (the scene by the job's absolute path: right from any folder), and completes its movie.
+    command = render_command(result.scene, out, failed) if failed else None
     if log_json:
         from renderfarm.farm.progress import json_event
 
@@ -550,28 +530,34 @@ def _render_status(scene: str, result: Any, log_json: bool) -> int:
                                "failed": {str(k): v for k, v in report.failed.items()},
                                "seconds": report.seconds, "movie": str(result.movie.path) if result.movie else None,
                                "stopped": report.stopped, "not_rendered": report.not_rendered,
-                               "movie_error": result.movie_error})
+                               "movie_error": result.movie_error, "rerender_command": command})
     if report.stopped:
         click.echo(f"error: the run stopped: {report.stopped}", err=True)
         click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
                    f"are kept in {out}: make room and run the same command to resume", err=True)
         return 1
-    from renderfarm.farm.jobfile import frames_spec, render_command
-
     status = 0
-    if report.failed:
-        failed = sorted(report.failed)
+    if failed:
         click.echo(f"error: {len(failed)} frame(s) failed: {frames_spec(failed)}", err=True)
         for f in failed:
             click.echo(f"  frame {f:g}: {report.failed[f]}", err=True)
-        # The job file holds the settings: this command renders the frames exactly as the job
-        # did, and completes its movie.
-        click.echo(f"re-render them with: {render_command(scene, out, failed)}", err=True)
+        click.echo(f"re-render them with: {command}", err=True)
         status = 1
     if result.movie_error:
         click.echo(f"error: {result.movie_error}", err=True)
         status = 1
     return status
+
+
+def _stale_frames(out: Path) -> list[float]:
+    """The done frames of the job in `out` that its scene and settings would render differently
+    now (farm.status), for the movie's note; none where that cannot be told (no scene file)."""
+    from renderfarm.farm.status import job_status
+
+    try:
+        return [f.frame for f in job_status(out).frames if f.state == "stale"]
+    except RenderError:
+        return []
 
 
 def _print_movie(report: Any) -> None:
@@ -586,7 +572,7 @@ def _print_movie(report: Any) -> None:
 
 @main.command()
 @click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
-@click.option("--fps", type=click.FloatRange(0.01), default=None, help="Frames per second (default: the job's, 24).")
+@click.option("--fps", type=click.FloatRange(0.01, MAX_FPS), default=None, help="Frames per second (default: the job's, 24).")
 @click.option("--format", "fmt", type=click.Choice(["mp4", "mpg"]), default=None,
               help="H.264 .mp4, or MPEG-1 .mpg (the thesis' format); default: the job's, mp4.")
 @click.option("--exposure", type=float, default=None, help="Exposure in stops (default: the job's, 0).")
@@ -612,7 +598,7 @@ def movie(out_dir: str, fps: float | None, fmt: str | None, exposure: float | No
                                  format=job.get("format", "mp4") if fmt is None else fmt,
                                  exposure=job.get("exposure", 0.0) if exposure is None else exposure,
                                  allow_gaps=allow_gaps, view=view)
-        _print_movie(assemble_movie(Path(out_dir), settings, output))
+        _print_movie(assemble_movie(Path(out_dir), settings, output, stale=_stale_frames(Path(out_dir))))
 
 
 @main.command(name="status")
@@ -671,14 +657,18 @@ def denoise(out_dir: str, frames_spec: str | None, denoise_quality: str | None, 
     with output_lock(Path(out_dir)):  # a render into the folder would rewrite the same frames
         manifest = Manifest(Path(out_dir))
         wanted = None if frames_spec is None else set(parse_frames(frames_spec))
-        frames = [(f, p) for f, p in manifest.done_frames() if wanted is None or f in wanted]
+        # Its frames by their EXR alone: a frame rewritten since (its colour overwritten, say) is
+        # what re-denoising from the kept layers is for.
+        frames = [(f, p) for f, p in manifest.done_frames(sized=False) if wanted is None or f in wanted]
         if not frames:
             raise RenderError(f"{out_dir}: no finished frames to denoise" + (f" in {frames_spec}" if frames_spec else ""))
         denoisers: dict[str, Denoiser] = {}
         try:
             for _, path in frames:
                 redenoise_exr(path, denoisers, denoise_quality)
+                manifest.rewritten(path.name)  # its new size is the frame's, not damage
         finally:
+            manifest.save()  # the rewritten frames' sizes, also when one failed midway
             for denoiser in denoisers.values():
                 denoiser.close()
         click.echo(f"{len(frames)} frame(s) denoised again in {out_dir}", err=True)
@@ -745,7 +735,7 @@ def view(out_dir: str, port: int, browser: bool | None) -> None:
 @main.command()
 @click.argument("out_dir", type=click.Path(file_okay=False, exists=True))
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="The PNG to write (default: beside OUT_DIR, OUT_DIR-sheet.png).")
+              help="The image to write, PNG, JPEG or WebP by its suffix (default: beside OUT_DIR, OUT_DIR-sheet.png).")
 @click.option("--size", type=click.IntRange(16, 1024), default=None, metavar="PIXELS",
               help="Thumbnail size, on the longer side (default 160).")
 @click.option("--columns", type=click.IntRange(1), default=None, help="Thumbnails across (default: up to 8).")

@@ -99,6 +99,7 @@ class RenderJob:
     # settings); None: the one in the folder, else one describing this job (RenderJob.for_scene).
     record: Any = None
     restart: bool = False  # the job starts afresh in its folder: the manifest forgets its frames
+    moved_from: str | None = None  # the scene path the folder's job was made from, a file now gone
 
     def frame_naming(self):  # noqa: ANN201 - a naming.FrameNaming
         """The naming the frames of this job get."""
@@ -144,6 +145,7 @@ class JobReport:
     variant: str
     movie: MovieReport | None = None  # the movie (or a single-frame job's still) written or up to date
     movie_error: str | None = None  # why no movie was made (frames of the plan are missing)
+    scene: str = ""  # the job's scene file, absolute (what a printed command names)
 
 
 def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
@@ -187,10 +189,11 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
             # temporary file; none is in use once the executor is down and the folder is ours.
             cleanup_partial_files(job.out)
         emit("rendered", {"report": report, "out": job.out})
-        result = JobReport(report, job.out, choice.variant)
+        result = JobReport(report, job.out, choice.variant, scene=record.scene)
         if job.movie is not None and not report.stopped:
             try:
-                result.movie = make_movie(job.out, record, job.movie, manifest)
+                stale = _stale_in_plan(job, choice.variant, manifest, record, pose_cache)
+                result.movie = make_movie(job.out, record, job.movie, manifest, stale=stale)
             except MovieError as err:  # a gap in the plan (a failed frame): said, never hidden
                 result.movie_error = str(err)
             else:
@@ -210,6 +213,20 @@ def job_for_record(record: JobRecord, scene: bsdl.Scene, out: Path, frames: list
     plan = record.plan() if frames is None else frames
     return RenderJob(scene, Path(record.scene), tuple(plan), Path(out), settings, variant, record.preprocessor, seed,
                      motion_blur, shutter, naming=record.naming, record=record, **options)
+
+
+def _stale_in_plan(job: RenderJob, variant: str, manifest: Manifest, record: JobRecord,
+                   pose_cache: dict) -> list[float]:
+    """The done frames of the job's plan, outside this run, that it would render differently now
+    (the scene or a setting changed since): the movie says so. This run's own are current."""
+    naming = job.frame_naming()
+    ran = set(job.frames)
+    others = [f for f in record.plan() if f not in ran and manifest.intact(naming.filename(f))]
+    if not others:
+        return []
+    fingerprints = job_fingerprints(job, variant, pose_cache, frames=others)
+    return [f for f in others if getattr(manifest.frames.get(naming.filename(f)), "fingerprint", None)
+            != fingerprints[f]]
 
 
 def record_for_job(job: RenderJob) -> JobRecord:
@@ -308,6 +325,8 @@ def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
 
 def _open_manifest(job: RenderJob) -> Manifest:
     manifest = Manifest(job.out, str(job.scene_path.resolve()))
+    if job.moved_from is not None and manifest.recorded_scene == job.moved_from:
+        manifest.recorded_scene = manifest.scene  # the scene file was moved: the job follows it (jobplan)
     if manifest.recorded_scene not in (None, manifest.scene):
         # Two scenes' frames in one folder would make one movie (the default folder is named
         # after the scene's file name only, so scenes/a/x.bsdl3 and scenes/b/x.bsdl3 meet).
@@ -404,7 +423,8 @@ def _done_frames(out: Path, frames: list[float] | None = None) -> list[tuple[flo
     return done
 
 
-def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None) -> MovieReport:
+def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None, *,
+                   stale: list[float] = ()) -> MovieReport:
     """(Re)assemble the movie of output folder `out` from its job's frame plan (a folder made
     before job files: every frame its manifest records as done), written beside it as
     <out>.<format> unless `path` is given; always encoded (run_job re-encodes only on change).
@@ -421,20 +441,21 @@ def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str |
         settings = MovieSettings(**record.movie)
     elif path is None:
         record.movie = {"fps": settings.fps, "format": settings.format, "exposure": settings.exposure}
-    report = make_movie(out, record, settings, Manifest(out), path, reuse=False)
+    report = make_movie(out, record, settings, Manifest(out), path, reuse=False, stale=stale)
     if path is None:
         write_job(out, record)
     return report
 
 
 def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: Manifest,
-               path: str | Path | None = None, *, reuse: bool = True) -> MovieReport:
+               path: str | Path | None = None, *, reuse: bool = True, stale: list[float] = ()) -> MovieReport:
     """The job's movie from its frame plan: every frame of the plan, in frame order; a frame of
     the plan that is not done is a gap named in a MovieError (unless settings.allow_gaps: then
     noted), never a changed step. A one-frame job gets a PNG still beside its EXR (tone-mapped as
     a movie frame) instead of a one-frame movie. With `reuse`, the movie is not encoded again when
     nothing it is made from changed (its frames' files and fingerprints, the movie settings, the
-    target): record.made_movie remembers what it was made from."""
+    target): record.made_movie remembers what it was made from. `stale`: frames of the plan that
+    the job would render differently now; the movie shows them as they are, with a note."""
     import hashlib
     import json
     from dataclasses import asdict, replace
@@ -461,10 +482,15 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
     sources = [(f, str(p), getattr(manifest.frames.get(p.name), "fingerprint", None), p.stat().st_size,
                 p.stat().st_mtime_ns) for f, p in present]
     digest = hashlib.sha256(json.dumps([sources, asdict(settings), str(target)]).encode()).hexdigest()[:24]
+    stale_note = None
+    if stale:
+        shown = ", ".join(f"{f:g}" for f in stale[:10]) + (f", ... ({len(stale)} in all)" if len(stale) > 10 else "")
+        stale_note = (f"{len(stale)} frame(s) of the job are stale (rendered before the scene or a setting changed): "
+                      f"{shown}; `{render_command(record.scene, out)}` renders them again")
     made = record.made_movie or {}
     if reuse and made.get("digest") == digest and target.exists() and "report" in made:
         report = MovieReport(**{**made["report"], "path": target})
-        report.notes = ["nothing changed since it was made: not encoded again"]
+        report.notes = [n for n in (stale_note, "nothing changed since it was made: not encoded again") if n]
         return report
     if still:
         view = write_still(present[0][1], target, view=settings.view, exposure=settings.exposure)
@@ -474,6 +500,8 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
         report = assemble(present, target, replace(settings, allow_gaps=True), plan_checked=True)
         if missing:
             report.notes.insert(0, f"{gap}; the movie goes straight from each frame to the next one present")
+    if stale_note:
+        report.notes.insert(0, stale_note)
     record.made_movie = {"path": str(target), "digest": digest,
                          "report": {k: v for k, v in asdict(report).items() if k not in ("path", "notes")}}
     return report

@@ -21,6 +21,7 @@ strictly (an unreadable job file is an error naming it, never silently replaced)
 from __future__ import annotations
 
 import json
+import math
 import shlex
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
@@ -141,14 +142,82 @@ def read_job(out: str | Path) -> JobRecord | None:
         return None
     try:
         data = json.loads(path.read_text())
-        if data.get("format") != FORMAT_VERSION:
-            raise ValueError(f"format {data.get('format')!r}, expected {FORMAT_VERSION}")
+        _check_job(data)
         return JobRecord(scene=data["scene"], settings=dict(data["settings"]), movie=dict(data["movie"]),
                          frames=list(data.get("frames", [])), naming=FrameNaming.from_json(data["naming"]),
                          preprocessor=data.get("preprocessor", "auto"), created=data.get("created", now_iso()),
                          updated=data.get("updated", now_iso()), made_movie=data.get("made_movie"))
     except (OSError, ValueError, KeyError, TypeError, RenderError) as exc:
-        raise RenderError(f"{path}: unreadable job file ({exc}); fix or move it away (the frames stay)") from None
+        raise RenderError(f"{path}: unreadable job file: {exc}; fix it, or move it away (the frames stay)") from None
+
+
+def _check_job(data: Any) -> None:
+    """ValueError naming the first field of a job file (as JSON gives it) that is missing or not
+    what a job file holds: a hand-edited file fails here, with the field, not in every frame."""
+    from renderfarm.frame.quality import DENOISE_QUALITIES, PRESETS
+    from renderfarm.io.movie import FORMATS, MAX_FPS
+    from renderfarm.io.views import VIEWS
+    from renderfarm.scene.backend import INTEGRATORS, VARIANTS
+
+    def need(ok: bool, field: str, expected: str, value: Any) -> None:
+        if not ok:
+            raise ValueError(f"{field} must be {expected}, not {json.dumps(value)}")
+
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    def integer(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    need(isinstance(data, dict), "the file", "a JSON object", data)
+    need(data.get("format") == FORMAT_VERSION, "format", str(FORMAT_VERSION), data.get("format"))
+    for key in ("scene", "settings", "movie", "naming"):
+        if key not in data:
+            raise ValueError(f"{key} is missing")
+    need(isinstance(data["scene"], str) and bool(data["scene"]), "scene", "the scene file's path", data["scene"])
+    frames = data.get("frames", [])
+    need(isinstance(frames, list) and all(isinstance(f, str) for f in frames), "frames",
+         'a list of frame specs (["0-23"])', frames)
+    for spec in frames:
+        try:
+            parse_frames(spec)
+        except RenderError as err:
+            raise ValueError(f"frames: {err}") from None
+    s = data["settings"]
+    need(isinstance(s, dict), "settings", "an object", s)
+    checks: dict[str, tuple[Any, str]] = {
+        "quality": (lambda v: v is None or v in PRESETS, f"one of {', '.join(PRESETS)}"),
+        "resolution": (lambda v: v is None or (isinstance(v, list) and len(v) == 2
+                                               and all(integer(x) and x >= 1 for x in v)), "[width, height]"),
+        "spp": (lambda v: v is None or (integer(v) and v >= 1), "a whole number >= 1"),
+        "max_depth": (lambda v: v is None or (integer(v) and v >= 1), "a whole number >= 1"),
+        "denoise": (lambda v: v is None or isinstance(v, bool), "true or false"),
+        "denoise_quality": (lambda v: v is None or v in DENOISE_QUALITIES, f"one of {', '.join(DENOISE_QUALITIES)}"),
+        "time_limit": (lambda v: v is None or (number(v) and v > 0), "a number of seconds > 0"),
+        "seed": (lambda v: v is None or integer(v), "a whole number"),
+        "motion_blur": (lambda v: v is None or (integer(v) and v >= 1), "a whole number >= 1"),
+        "shutter": (lambda v: v is None or (number(v) and v >= 0), "a number >= 0"),
+        "compat": (lambda v: v in (None, "booga"), '"booga" or null'),
+        "integrator": (lambda v: v is None or v in INTEGRATORS, f"one of {', '.join(INTEGRATORS)}"),
+        "variant": (lambda v: v is None or v in VARIANTS, f"one of {', '.join(VARIANTS)}"),
+        "view": (lambda v: v is None or v in VIEWS, f"one of {', '.join(VIEWS)}"),
+        "resolution_scale": (lambda v: v is None or (number(v) and v > 0), "a number > 0"),
+    }
+    for key, value in s.items():
+        if key not in checks:
+            raise ValueError(f"settings.{key} is not a setting (known: {', '.join(checks)})")
+        ok, expected = checks[key]
+        need(ok(value), f"settings.{key}", expected, value)
+    m = data["movie"]
+    need(isinstance(m, dict), "movie", "an object", m)
+    need(number(m.get("fps")) and 0 < m["fps"] <= MAX_FPS, "movie.fps", f"a number of frames per second "
+         f"(0 to {MAX_FPS:g})", m.get("fps"))
+    need(m.get("format") in FORMATS, "movie.format", f"one of {', '.join(FORMATS)}", m.get("format"))
+    need(number(m.get("exposure")), "movie.exposure", "a number of stops", m.get("exposure"))
+    need(data.get("preprocessor", "auto") in ("auto", "cpp", "pcpp"), "preprocessor", "auto, cpp or pcpp",
+         data.get("preprocessor"))
+    made = data.get("made_movie")
+    need(made is None or isinstance(made, dict), "made_movie", "an object or null", made)
 
 
 def write_job(out: str | Path, record: JobRecord) -> None:

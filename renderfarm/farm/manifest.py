@@ -28,6 +28,7 @@ MANIFEST_NAME = "manifest.json"
 JOURNAL_NAME = "manifest.journal"
 FORMAT_VERSION = 1
 COMPACT_EVERY = 256
+EXR_MAGIC = bytes((0x76, 0x2F, 0x31, 0x01))  # the first four bytes of every OpenEXR file
 
 
 @dataclass(slots=True)
@@ -41,6 +42,7 @@ class FrameRecord:
     error: str | None = None
     spp: int | None = None  # samples per pixel taken (a --time-limit render decides it per frame)
     time_limit: float | None = None  # the per-frame budget it was rendered with, if any
+    bytes: int | None = None  # the file's size when it was recorded (None: recorded before sizes were)
 
 
 def fingerprint(scene_hash: str, settings: dict[str, Any]) -> str:
@@ -94,10 +96,31 @@ class Manifest:
             self.frames[rec.file] = rec
             self._journaled += 1
 
-    def is_current(self, name: str, fp: str) -> bool:
-        """True if frame file `name` was rendered with fingerprint `fp` and is still on disk."""
+    def intact(self, name: str, *, sized: bool = True) -> bool:
+        """True if frame file `name` is on disk as it was written: its recorded size (where one
+        was recorded; not with `sized` False) and an EXR's magic number. An emptied, truncated or
+        overwritten file is not: it renders again instead of failing the movie."""
+        path = self.folder / name
+        try:
+            size = path.stat().st_size
+            with open(path, "rb") as fh:
+                magic = fh.read(4)
+        except OSError:
+            return False
         rec = self.frames.get(name)
-        return rec is not None and rec.status == "done" and rec.fingerprint == fp and (self.folder / name).exists()
+        return magic == EXR_MAGIC and (not sized or rec is None or rec.bytes is None or rec.bytes == size)
+
+    def rewritten(self, name: str) -> None:
+        """Record that frame file `name` was rewritten in place on purpose (`render-anim denoise`):
+        its new size is the one `intact` expects (in memory: `save` writes it, once for many)."""
+        rec = self.frames.get(name)
+        if rec is not None:
+            rec.bytes = (self.folder / name).stat().st_size
+
+    def is_current(self, name: str, fp: str) -> bool:
+        """True if frame file `name` was rendered with fingerprint `fp` and is still on disk, intact."""
+        rec = self.frames.get(name)
+        return rec is not None and rec.status == "done" and rec.fingerprint == fp and self.intact(name)
 
     def record(self, rec: FrameRecord) -> None:
         """Record a frame durably (an fsynced journal line), compacting now and then (see above)."""
@@ -127,10 +150,10 @@ class Manifest:
         self.save()
         self.recorded_scene = self.scene
 
-    def done_frames(self) -> list[tuple[float, Path]]:
-        """(frame, path) of every finished frame whose file exists, in frame order."""
+    def done_frames(self, *, sized: bool = True) -> list[tuple[float, Path]]:
+        """(frame, path) of every finished frame whose file is intact (`intact`), in frame order."""
         out = [(r.frame, self.folder / r.file) for r in self.frames.values()
-               if r.status == "done" and (self.folder / r.file).exists()]
+               if r.status == "done" and self.intact(r.file, sized=sized)]
         return sorted(out)
 
     def save(self) -> None:

@@ -1,9 +1,12 @@
 """Frame file names: the pattern a folder's EXR sequence is named by (`--name`).
 
-A pattern is a file name stem in which the last run of `#` stands for the frame number,
+A pattern is a file name stem in which one run of `#` stands for the frame number,
 zero-padded to the run's length as Blender does (`shot_###` names frame 12 `shot_012.exr`);
-earlier `#`s are kept as they are, and a pattern without any gets `.####` appended (`swing` ->
-`swing.0012.exr`). The default is `<scene stem>.####` (default_naming): names that sequence tools
+a pattern without any gets `.####` appended (`swing` -> `swing.0012.exr`). A user's pattern
+(`--name`, FrameNaming.parse) with two runs (`a##b##`) or a printf number (`%04d`) is refused:
+either would leave what looks like the frame number literal in every name. A job file written
+before that rule may record such a pattern: its last run is the frame, so the folder keeps its
+names. The default is `<scene stem>.####` (default_naming): names that sequence tools
 (fileseq, ffmpeg's image2, OpenImageIO's `#` wildcards, Nuke, RV) open as one sequence.
 
 The rules, chosen from what the tools do with real files (tests/renderfarm/test_naming.py):
@@ -51,6 +54,10 @@ SUBFRAME_DECIMALS = 4  # fileseq's own default sub-frame precision ("#.#" is 4 a
 # name ("." + stem + ".XXXXXXXX.exr.tmp").
 MAX_PATTERN_BYTES = 200
 _LAST_RUN = re.compile(r"#+(?!.*#)", re.S)
+_RUNS = re.compile(r"#+")
+# printf's integer conversions as sequence tools write them (ffmpeg's image2, oiiotool, Nuke):
+# %d, %4d, %04d. A literal % ("100%_###") is no such pattern.
+_PRINTF = re.compile(r"%0?\d*d")
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 
@@ -91,6 +98,28 @@ def _check_pattern(pattern: str) -> None:
                           "the frame number)")
 
 
+def _check_user_pattern(pattern: str) -> None:
+    """RenderError for what a user's pattern may not hold on top of _check_pattern: a second run
+    of `#` (only the last would be the frame, the other staying literal: `a##b##` -> `a##b00`)
+    and a printf number (`%04d`: the frame would go into an appended `.####` instead). Not checked
+    for a job file's pattern, which an older version may have accepted for a folder of frames."""
+    shown = repr(pattern)
+    printf = _PRINTF.search(pattern)
+    if printf:
+        raise RenderError(f"frame name pattern {shown} holds the printf number {printf[0]!r}: "
+                          f"use {'#' * _printf_width(printf[0])} for {printf[0]} (one # per digit)")
+    runs = _RUNS.findall(pattern)
+    if len(runs) > 1:
+        raise RenderError(f"frame name pattern {shown} has {len(runs)} runs of '#': use one run of # for the "
+                          "frame number (e.g. shot_####)")
+
+
+def _printf_width(conversion: str) -> int:
+    """The digits a printf integer conversion pads to (%04d: 4; %d: 1)."""
+    digits = conversion[1:-1].lstrip("0")
+    return int(digits) if digits else 1
+
+
 @dataclass(frozen=True)
 class FrameNaming:
     """How a folder's frame files are named: `pattern` (the last run of `#` is the frame number,
@@ -113,10 +142,12 @@ class FrameNaming:
     @classmethod
     def parse(cls, text: str) -> FrameNaming:
         """The naming of a user's `--name PATTERN` (integer frames; see for_frames): surrounding
-        blanks and a trailing `.exr` are dropped, `.####` is appended to a pattern without `#`."""
+        blanks and a trailing `.exr` are dropped, `.####` is appended to a pattern without `#`;
+        one run of `#` at most and no printf number (`%04d`), else RenderError."""
         pattern = text.strip()
         if pattern.lower().endswith(".exr"):
             pattern = pattern[:-4]
+        _check_user_pattern(pattern)
         if pattern and "#" not in pattern:
             pattern += ".####"
         return cls(pattern)
@@ -160,6 +191,19 @@ class FrameNaming:
     def filename(self, frame: float) -> str:
         """The frame's EXR file name: stem + ".exr"."""
         return f"{self.stem(frame)}.exr"
+
+    def holds(self, frame: float) -> bool:
+        """Whether `frame`'s name belongs to this naming's sequence: a whole frame in an integer
+        naming, a frame of at most `decimals` decimals in a sub-frame one (any in the legacy one)."""
+        if self.legacy:
+            return True
+        return len(_frame_digits(frame)[2]) <= self.decimals
+
+    def describe(self) -> str:
+        """The naming for messages: `swing.####.exr (whole frames)`, `... with 4 decimals`."""
+        if self.legacy:
+            return "frame_+000012.500000.exr (the names of folders made before job files)"
+        return f"{self.pattern}.exr " + (f"with {self.decimals} decimals" if self.subframes else "(whole frames)")
 
     def printf_pattern(self) -> str:
         """The file names as a printf pattern (ffmpeg's image2 `-i`, oiiotool): `swing.%04d.exr`,

@@ -122,8 +122,12 @@ def run(frames: list[float], fingerprints: Mapping[float, str], manifest: Manife
                 exc = fut.exception()
                 if exc is None:
                     r = fut.result()
+                    try:
+                        size = (manifest.folder / r["file"]).stat().st_size  # what `intact` checks later
+                    except OSError:
+                        size = None
                     record(FrameRecord(f, r["file"], fingerprints[f], r["seed"], r["seconds"], "done",
-                                       spp=r.get("spp"), time_limit=r.get("time_limit")))
+                                       spp=r.get("spp"), time_limit=r.get("time_limit"), bytes=size))
                     report.rendered.append(f)
                     report.render_seconds += r["seconds"]
                     emit("frame", {"frame": f, **r})

@@ -5,6 +5,7 @@ issue 17, run through the real command line (worker processes, ffmpeg)."""
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import subprocess
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from renderfarm.errors import RenderError
 from renderfarm.farm.frames import parse_frames
 from renderfarm.farm.jobfile import (
     JOB_NAME,
@@ -142,7 +144,8 @@ def test_a_gap_is_named_not_a_changed_step(tmp_path: Path) -> None:
 @pytest.mark.integration
 def test_an_override_that_would_mix_settings_is_refused(tmp_path: Path) -> None:
     """`--frames 1 --resolution 16x16` into a 32x32 job rendered without a word (then the movie
-    failed); now it is refused with the differences, and --force starts the job afresh."""
+    failed); now it is refused with the differences, and --force starts the job afresh (its whole
+    plan rendered again with the new settings)."""
     out = tmp_path / "swing"
     assert cli(str(SWING), "--frames", "0:3", *SMALL, "--out", str(out), "--no-movie").returncode == 0
     mixed = cli(str(SWING), "--frames", "1", "--resolution", "16x16", "--spp", "4", "--out", str(out))
@@ -156,7 +159,7 @@ def test_an_override_that_would_mix_settings_is_refused(tmp_path: Path) -> None:
     forced = cli(str(SWING), "--frames", "1", "--resolution", "16x16", "--out", str(out), "--force", "--no-movie")
     assert forced.returncode == 0, forced.stderr
     record = read_job(out)
-    assert record is not None and record.plan() == [1.0] and record.settings["resolution"] == [16, 16]
+    assert record is not None and record.plan() == [0.0, 1.0, 2.0] and record.settings["resolution"] == [16, 16]
 
 
 @pytest.mark.integration
@@ -217,3 +220,146 @@ def test_a_dry_run_prints_the_plan_and_writes_nothing(tmp_path: Path) -> None:
     assert sorted(p.name for p in out.glob("*.exr")) == ["shot_000.exr", "shot_001.exr", "shot_002.exr"]
     renamed = cli(str(SWING), "-f", "3", "-o", str(out), "--name", "take_####")
     assert renamed.returncode == 2 and "--name: the job's frames are named shot_###" in renamed.stderr
+
+
+# --- what a QA pass found after the first version ------------------------------------------------
+
+def _swing_copy(folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    scene = folder / "swing.bsdl3"
+    scene.write_text(SWING.read_text())
+    return scene
+
+
+@pytest.mark.integration
+def test_a_fractional_frame_in_a_whole_frame_job_is_refused_and_force_renames_the_job(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    half = cli(str(SWING), "-f", "2.5", "-o", str(out), "--no-movie")
+    assert half.returncode == 2 and "frame 2.5 needs names with decimals" in half.stderr
+    assert sorted(p.name for p in out.glob("*.exr")) == ["swing.0000.exr", "swing.0001.exr", "swing.0002.exr"]
+    forced = cli(str(SWING), "-f", "2.5", "-o", str(out), "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert "all 4 frame(s) of its plan are rendered again" in forced.stderr
+    assert "the frames named swing.####.exr (whole frames) stay in the folder" in forced.stderr
+    record = read_job(out)
+    assert record.plan() == [0.0, 1.0, 2.0, 2.5] and record.naming.decimals == 4
+    assert (out / "swing.0002.5000.exr").exists() and (out / "swing.0000.0000.exr").exists()
+
+
+@pytest.mark.integration
+def test_force_with_new_settings_keeps_the_plan_and_renders_all_of_it(tmp_path: Path) -> None:
+    """`-f 1 --force --resolution 16x16` on a 4-frame job shrank the plan to frame 1 and left three
+    32x32 frames and the old movie behind; --force without --frames threw the plan away."""
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-3", *SMALL, "-o", str(out)).returncode == 0
+    forced = cli(str(SWING), "-f", "1", "--resolution", "16x16", "-o", str(out), "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert "4 rendered" in forced.stdout and read_job(out).plan() == [0.0, 1.0, 2.0, 3.0]
+    assert all(read_exr(p)[0].shape[:2] == (16, 16) for p in out.glob("*.exr"))
+    assert movie_fps_and_frames(tmp_path / "swing.mp4")[1] == 4
+    again = cli(str(SWING), "--spp", "1", "-o", str(out), "--force", "--no-movie")  # no --frames: the plan
+    assert again.returncode == 0 and "4 rendered" in again.stdout and read_job(out).plan() == [0.0, 1.0, 2.0, 3.0]
+
+
+@pytest.mark.integration
+def test_a_damaged_frame_renders_again(tmp_path: Path) -> None:
+    """An emptied EXR counted as done and current (then the movie failed on it, run after run)."""
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out)).returncode == 0
+    (out / "swing.0001.exr").write_bytes(b"")
+    again = cli(str(SWING), "-o", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "1 rendered, 2 skipped" in again.stdout
+    assert read_exr(out / "swing.0001.exr")[0].shape[:2] == (32, 32)
+
+
+@pytest.mark.integration
+def test_stale_frames_are_named_in_the_movie_and_the_plan_growing_is_said(tmp_path: Path) -> None:
+    scene = _swing_copy(tmp_path / "scene")
+    out = tmp_path / "swing"
+    assert cli(str(scene), "-f", "0-3", *SMALL, "-o", str(out)).returncode == 0
+    scene.write_text(scene.read_text().replace("diffuse [.2,.5,.2]", "diffuse [.5,.2,.2]"))  # the lawn turns red
+    one = cli(str(scene), "-f", "1", "-o", str(out))
+    assert one.returncode == 0, one.stderr
+    assert "3 frame(s) of the job are stale (rendered before the scene or a setting changed): 0, 2, 3" in one.stderr
+    movie = cli("movie", str(out))
+    assert movie.returncode == 0 and "3 frame(s) of the job are stale" in movie.stderr
+    grown = cli(str(scene), "-f", "4-5", "-o", str(out), "--no-movie")
+    assert "note: 4-5 join the job's plan, now 6 frame(s)" in grown.stderr or "note: 4,5 join" in grown.stderr
+
+
+@pytest.mark.integration
+def test_a_moved_scene_keeps_its_job(tmp_path: Path) -> None:
+    scene = _swing_copy(tmp_path / "before")
+    out = tmp_path / "swing"
+    assert cli(str(scene), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    moved = tmp_path / "after" / "swing.bsdl3"
+    moved.parent.mkdir()
+    scene.rename(moved)
+    run = cli(str(moved), "-o", str(out), "--no-movie")
+    assert run.returncode == 0, run.stderr
+    assert "is gone: the job follows" in run.stderr and "0 rendered, 3 skipped" in run.stdout
+    assert read_job(out).scene == str(moved.resolve())
+
+
+@pytest.mark.integration
+def test_a_folder_that_lost_its_job_file_keeps_its_names(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    (out / JOB_NAME).unlink()
+    again = cli(str(SWING), *SMALL, "-o", str(out), "--no-movie")
+    assert again.returncode == 0, again.stderr
+    assert "0 rendered, 3 skipped" in again.stdout  # its own frames, by their names, are its plan
+    assert not list(out.glob("frame_*.exr")) and read_job(out).naming.pattern == "swing.####"
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    ([], "the file must be a JSON object"),
+    ({"scene": 5}, "scene must be the scene file's path, not 5"),
+    ({"frames": "0:3"}, 'frames must be a list of frame specs'),
+    ({"settings": {"quality": "ultra"}}, "settings.quality must be one of preview, draft, final"),
+    ({"settings": {"spp": "four"}}, 'settings.spp must be a whole number >= 1, not "four"'),
+    ({"settings": {"spp": -1}}, "settings.spp must be a whole number >= 1, not -1"),
+    ({"movie": {"fps": 1e9, "format": "mp4", "exposure": 0}}, "movie.fps must be a number of frames per second"),
+    ("drop-scene", "scene is missing"),
+])
+def test_a_hand_edited_job_file_names_the_field(tmp_path: Path, edit: object, message: str) -> None:
+    write_job(tmp_path, _record())
+    data = json.loads((tmp_path / JOB_NAME).read_text())
+    if edit == "drop-scene":
+        del data["scene"]
+    elif isinstance(edit, dict):
+        for key, value in edit.items():
+            data[key] = {**data[key], **value} if isinstance(value, dict) and key == "settings" else value
+    else:
+        data = edit
+    (tmp_path / JOB_NAME).write_text(json.dumps(data))
+    with pytest.raises(RenderError, match="unreadable job file") as caught:
+        read_job(tmp_path)
+    assert message in str(caught.value)
+
+
+@pytest.mark.integration
+def test_log_json_says_why_a_run_ends(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    bad = cli(str(SWING), "-f", "1:", "-o", str(out), "--log-json")
+    assert bad.returncode == 2
+    event = json.loads(bad.stdout.splitlines()[-1])
+    assert event["event"] == "error" and "1:" in event["message"] and event["time"]
+    crash = cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--retries", "0", "--log-json",
+                env={"RENDER_ANIM_TEST_CRASH_FRAME": "1"})
+    summary = json.loads(crash.stdout.splitlines()[-1])
+    assert crash.returncode == 1 and summary["event"] == "summary"
+    assert shlex.split(summary["rerender_command"]) == ["render-anim", str(SWING), "--frames", "1", "--out", str(out)]
+
+
+@pytest.mark.integration
+def test_re_denoising_keeps_frames_current(tmp_path: Path) -> None:
+    """`render-anim denoise` rewrites the EXRs in place: their new sizes are recorded, so the next
+    run does not take them for damaged files and render them again."""
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-1", *SMALL, "--denoise", "-o", str(out), "--no-movie").returncode == 0
+    assert cli("denoise", str(out), "--denoise-quality", "high", "--no-movie").returncode == 0
+    again = cli(str(SWING), "-o", str(out), "--no-movie")
+    assert again.returncode == 0 and "0 rendered, 2 skipped" in again.stdout, again.stdout + again.stderr

@@ -4,6 +4,7 @@ named so as one sequence."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from concurrent.futures import Future
@@ -18,7 +19,7 @@ from hypothesis import strategies as st
 
 from renderfarm.errors import RenderError
 from renderfarm.farm.frames import MAX_DECIMALS, frame_filename, frame_stem, parse_frames
-from renderfarm.farm.manifest import Manifest
+from renderfarm.farm.manifest import EXR_MAGIC, Manifest
 from renderfarm.farm.messages import FrameTask
 from renderfarm.farm.naming import LEGACY_NAMING, SUBFRAME_DECIMALS, FrameNaming, default_naming
 from renderfarm.farm.runner import cleanup_partial_files, run
@@ -112,7 +113,6 @@ def test_names_never_collide(frames: list[float], pattern: str) -> None:
     ("swing", "swing.####", 12.0, "swing.0012.exr"),  # no #: .#### appended
     ("shot_###.exr", "shot_###", 12.0, "shot_012.exr"),  # the extension is ours to add
     ("  beauty.#####  ", "beauty.#####", 3.0, "beauty.00003.exr"),
-    ("a##b.####", "a##b.####", 7.0, "a##b.0007.exr"),  # the LAST run is the frame (as Blender)
     ("shot.####.beauty", "shot.####.beauty", 7.0, "shot.0007.beauty.exr"),
     ("my shot v2_#", "my shot v2_#", 7.0, "my shot v2_7.exr"),
     ("100%_###", "100%_###", 1.0, "100%_001.exr"),
@@ -191,7 +191,7 @@ class _Recording:
     def submit(self, task: FrameTask) -> Future:
         self.tasks.append(task)
         name = getattr(task, "filename", "") or frame_filename(task.frame)
-        (self.folder / name).write_bytes(b"exr")
+        (self.folder / name).write_bytes(EXR_MAGIC + b"a stand-in frame")
         fut: Future = Future()
         fut.set_result({"file": name, "seed": 1, "seconds": 0.0})
         return fut
@@ -392,3 +392,25 @@ def test_a_real_render_opens_as_one_sequence_in_each_tool(tmp_path: Path) -> Non
     assert _oiio_files(whole, "swing.#.exr") == [(f, SWING.filename(f)) for f in range(4)]
     (sub,) = [s for s in _fileseq_sequences(tmp_path / "halves", subframes=True) if s.extension() == ".exr"]
     assert [float(f) for f in sub.frameSet()] == [0.0, 0.5, 1.0, 1.5] and sub.decimalPlaces() == 4
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("a##b##", "2 runs of '#': use one run of # for the frame number"),
+    ("a##b.####", "2 runs of '#'"),  # the first run would stay literal in every name
+    ("shot_#_v#.exr", "2 runs of '#'"),
+    ("%04d", "use #### for %04d"),  # the frame would land in an appended .####: %04d.0000.exr
+    ("shot.%04d.exr", "use #### for %04d"),
+    ("shot.%d", "use # for %d"),
+    ("shot_%3d", "use ### for %3d"),
+])
+def test_a_second_run_of_hashes_or_a_printf_number_is_refused(text: str, message: str) -> None:
+    with pytest.raises(RenderError, match=re.escape(message)):
+        FrameNaming.parse(text)
+
+
+def test_a_job_files_pattern_with_two_runs_keeps_its_names() -> None:
+    """A folder whose job file an older version wrote with such a pattern still resumes with the
+    names it holds (the last run is the frame); only a new --name is refused. A literal % that is
+    no printf number stays accepted."""
+    assert FrameNaming.from_json("a##b.####").filename(7.0) == "a##b.0007.exr"
+    assert FrameNaming.parse("100%_###").filename(1.0) == "100%_001.exr"
