@@ -85,6 +85,17 @@ def _parse(path: str, strict: bool, preprocessor: str) -> bsdl.Scene:
 class _DefaultRender(click.Group):
     """`render-anim SCENE ...` means `render-anim render SCENE ...` (the everyday command)."""
 
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except click.UsageError as err:
+            # A farm manager reading --log-json learns why the run never started, too.
+            if "--log-json" in sys.argv[1:]:
+                from renderfarm.farm.progress import json_event
+
+                json_event("error", {"message": err.format_message(), "usage": True})
+            raise
+
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         if args and args[0] not in self.commands and not args[0].startswith("-"):
             if not _looks_like_scene(args[0]):
@@ -379,6 +390,7 @@ def render(scene: str, **options: Any) -> None:
     o = SimpleNamespace(**options)
     ctx = click.get_current_context()
     given = {name for name in options if ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)}
+    from renderfarm.farm.jobfile import render_command
     from renderfarm.farm.progress import json_event
 
     try:
@@ -397,21 +409,41 @@ def render(scene: str, **options: Any) -> None:
             click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
             return
         progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
+        stopped_by = _stop_on_sigterm()
         try:
             result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
         except KeyboardInterrupt:
             progress.close()
+            # What is left, without --force: the frames this run finished stay finished.
+            resume = render_command(job.record.scene, job.out)
             if o.log_json:
-                json_event("interrupted", {"out": str(job.out)})
-            click.echo(f"interrupted: finished frames are kept in {job.out}; run the same command to resume",
-                       err=True)
-            sys.exit(130)
+                json_event("interrupted", {"out": str(job.out), "signal": stopped_by[0], "resume_command": resume})
+            click.echo(f"interrupted ({stopped_by[0]}): finished frames are kept in {job.out}; `{resume}` renders "
+                       "what is left", err=True)
+            sys.exit(143 if stopped_by[0] == "SIGTERM" else 130)
     except (bsdl.BSDLError, RenderError, OSError) as err:
         if o.log_json:  # the stream says why it ends; the message itself follows on standard error
-            json_event("error", {"message": err.format() if isinstance(err, bsdl.BSDLError) else
-                                 _os_error(err) if isinstance(err, OSError) else str(err)})
+            text = err.format() if isinstance(err, bsdl.BSDLError) else _os_error(err) if isinstance(
+                err, OSError) else str(err)
+            json_event("error", {"message": text.removeprefix("error: ")})
         raise
     sys.exit(_render_status(result, o.log_json))
+
+
+def _stop_on_sigterm() -> list[str]:
+    """SIGTERM (what `timeout`, systemd and farm managers send) ends a render as Ctrl-C does: the
+    workers stopped, finished frames kept, the resume command said. The returned list names the
+    signal that came (SIGINT unless SIGTERM)."""
+    import signal
+
+    came = ["SIGINT"]
+
+    def on_term(signum: int, frame: Any) -> None:  # noqa: ARG001 - the signal module's signature
+        came[0] = "SIGTERM"
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    return came
 
 
 def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[str]) -> tuple[Any, list[str]]:
@@ -534,7 +566,8 @@ def _render_status(result: Any, log_json: bool) -> int:
     if report.stopped:
         click.echo(f"error: the run stopped: {report.stopped}", err=True)
         click.echo(f"{len(report.failed) + len(report.not_rendered)} frame(s) are missing; the finished ones "
-                   f"are kept in {out}: make room and run the same command to resume", err=True)
+                   f"are kept in {out}: make room, then `{render_command(result.scene, out)}` renders what is "
+                   "left", err=True)
         return 1
     status = 0
     if failed:
@@ -635,8 +668,7 @@ def stills(out_dir: str, frames_spec: str | None, output: str | None, view: str 
 
     frames = None if frames_spec is None else parse_frames(frames_spec)
     report = export_stills(Path(out_dir), output, frames=frames, view=view, exposure=exposure, max_size=max_size)
-    views = ", ".join(f"{n} {v}" for v, n in report.views.most_common())
-    click.echo(f"{len(report.paths)} still(s) in {report.paths[0].parent} (view {views})")
+    click.echo(report.summary())
 
 
 @main.command()

@@ -26,9 +26,10 @@ from typing import Any
 
 from renderfarm.errors import RenderError
 
+from .folderlock import lock_holder
 from .jobfile import JobRecord, frames_spec, job_path
 from .manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest
-from .status import format_duration
+from .status import _running_text, format_duration
 
 # A first calibration frame that takes longer than this is the only one: a second would cost
 # the user as much again for a slightly better estimate.
@@ -54,7 +55,7 @@ class DryRunReport:
     last: float  # the largest
     step: float | None  # the even step between the sorted frames; None: uneven (see spec)
     spec: str
-    current: int  # would be skipped
+    current: int  # would be skipped (0 with --force: see forced)
     to_render: int
     resolution: tuple[int, int]
     spp: int
@@ -77,6 +78,8 @@ class DryRunReport:
     estimate_seconds: float | None = None
     method: str = ""
     problems: list[str] = field(default_factory=list)
+    forced: int = 0  # current frames rendered again all the same (--force, or a folder started afresh)
+    forced_why: str = ""  # why, in a word or two ("--force")
 
     def to_json(self) -> dict[str, Any]:
         """The report as a JSON object."""
@@ -87,7 +90,10 @@ class DryRunReport:
     def text(self) -> str:
         """The report as the user reads it."""
         step = f", step {self.step:g}" if self.step is not None else ""
-        skipped = f"{self.current} current (would be skipped)" if self.current else "none current"
+        if self.forced:
+            skipped = f"{self.forced} current, rendered again ({self.forced_why or '--force'})"
+        else:
+            skipped = f"{self.current} current (would be skipped)" if self.current else "none current"
         lines = [f"dry run: nothing is rendered into {self.out}" + ("" if self.out_exists else " (it does not exist yet)"),
                  f"scene:      {self.scene}",
                  f"frames:     {self.frames} ({_num(self.first)} to {_num(self.last)}{step}: {_short(self.spec)}); "
@@ -164,7 +170,13 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
 
         raise RenderError(f"{job.scene_path}: {NO_CAMERA}")
     naming = job.frame_naming()
-    todo = _frames_to_render(job, choice.variant, naming, pose_cache, problems, job_fingerprints)
+    holder = lock_holder(job.out)
+    if holder is not None:
+        # The real run stops at once (folderlock.output_lock): the plan below is for after it ends.
+        running = _running_text(holder).replace("in this folder", f"in {job.out}", 1)
+        problems.append(f"{running}: this run would be refused until it ends (the plan below is the folder's as it "
+                        "is now; that render may change it)")
+    todo, forced = _frames_to_render(job, choice.variant, naming, pose_cache, problems, job_fingerprints)
     spec = job.executor
     if isinstance(spec, InProcess):
         workers, executor = 1, "this process"
@@ -195,7 +207,8 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
         spp=s.spp, max_depth=s.max_depth, denoise=s.denoise, denoise_quality=s.denoise_quality if s.denoise else None,
         integrator=s.integrator, time_limit=s.time_limit, motion_blur=job.motion_blur, variant=choice.variant,
         variant_reason=choice.reason, workers=workers, executor=executor, first_file=naming.filename(ordered[0]),
-        last_file=naming.filename(ordered[-1]), movie=movie, problems=problems)
+        last_file=naming.filename(ordered[-1]), movie=movie, problems=problems, forced=forced,
+        forced_why="--force" if job.force else "the folder starts afresh")
     if todo:
         _calibrate(job, todo, report, InProcess, LocalWorkers)
     return report
@@ -211,23 +224,27 @@ def _choose_backend(job: Any):  # noqa: ANN202 - a backend.Choice
 
 
 def _frames_to_render(job: Any, variant: str, naming: Any, pose_cache: dict, problems: list[str],
-                      job_fingerprints: Any) -> list[float]:
-    """The frames a run would render, in the job's order: all with --force or a restart, else
-    those not current in the folder's manifest (which is only read)."""
+                      job_fingerprints: Any) -> tuple[list[float], int]:
+    """(the frames a run would render, in the job's order, how many of them are current but
+    rendered all the same): all with --force or a restart, else those not current in the
+    folder's manifest (which is only read)."""
     frames = list(job.frames)
-    if job.force or getattr(job, "restart", False) or not any(
-            (job.out / name).exists() for name in (MANIFEST_NAME, JOURNAL_NAME)):
-        return frames
+    every = job.force or getattr(job, "restart", False)
+    if not any((job.out / name).exists() for name in (MANIFEST_NAME, JOURNAL_NAME)):
+        return frames, 0
     manifest = Manifest(job.out)
     scene = str(job.scene_path.resolve())
     if manifest.recorded_scene not in (None, scene):
-        problems.append(f"{job.out} holds frames rendered from {manifest.recorded_scene}, not {scene}: the render "
-                        "would refuse it unless --force starts the folder afresh")
-        return frames
+        if not every:
+            problems.append(f"{job.out} holds frames rendered from {manifest.recorded_scene}, not {scene}: the "
+                            "render would refuse it unless --force starts the folder afresh")
+        return frames, 0
     recorded = [f for f in frames if getattr(manifest.frames.get(naming.filename(f)), "status", None) == "done"]
     fingerprints = job_fingerprints(job, variant, pose_cache, recorded)
     current = {f for f in recorded if manifest.is_current(naming.filename(f), fingerprints[f])}
-    return [f for f in frames if f not in current]
+    if every:
+        return frames, len(current)
+    return [f for f in frames if f not in current], 0
 
 
 def _process_age() -> float:

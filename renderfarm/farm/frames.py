@@ -109,6 +109,8 @@ def parse_frames(spec: str) -> list[float]:
             raise _error(spec, f"{part!r} is neither a frame nor a range")
         for v in values:
             f = float(v)
+            if not math.isfinite(f):  # 1e400: a finite decimal, but no frame a float can hold
+                raise _error(spec, f"frame {v} is too large")
             decimals = len(format(Decimal(repr(abs(f))), "f").partition(".")[2].rstrip("0"))
             if decimals > MAX_DECIMALS:
                 raise _error(spec, f"frame {v} has more than {MAX_DECIMALS} decimals")

@@ -28,7 +28,7 @@ from renderfarm.scene.translate import RenderSettings
 
 from .executor import Executor
 from .frames import parse_frames
-from .jobfile import JobRecord, frames_spec, read_job, render_command, settings_from_options, write_job
+from .jobfile import JobRecord, frames_spec, job_path, read_job, render_command, settings_from_options, write_job
 from .manifest import Manifest
 from .policy import RecyclePolicy
 from .runner import FarmReport
@@ -179,7 +179,11 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
             # the check itself on a small job) and they boot while this runs.
             _check_first_frame(job, choice, first)
             # Before any frame: an interrupted first run still remembers its settings.
-            write_job(job.out, record)
+            try:
+                write_job(job.out, record)
+            except OSError as err:
+                raise RenderError(f"cannot write {job_path(job.out)}: {err.strerror or err}; make room (or make "
+                                  "the folder writable) and run the same command") from None
             emit("start", {"scene": str(job.scene_path), "out": str(job.out), "frames": len(job.frames),
                            "variant": choice.variant, "job": record.to_json()})
             report = _render_frames(job, choice, manifest, executor, pose_cache, first, emit)
@@ -198,7 +202,10 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
                 result.movie_error = str(err)
             else:
                 emit("movie", {"report": result.movie})
-        write_job(job.out, record)
+        try:
+            write_job(job.out, record)
+        except OSError as err:  # the frames are recorded in the manifest; the job file keeps its last state
+            report.stopped = report.stopped or f"cannot write {job_path(job.out)}: {err.strerror or err}"
     return result
 
 
@@ -423,6 +430,18 @@ def _done_frames(out: Path, frames: list[float] | None = None) -> list[tuple[flo
     return done
 
 
+def beside(out: Path, suffix: str) -> Path:
+    """A file or folder named after the output folder, beside it (`render/swing` -> render/swing.mp4
+    with ".mp4"); by the folder's absolute path, so `--out .` works too."""
+    folder = Path(out).resolve()
+    return folder.parent / f"{folder.name}{suffix}"
+
+
+def movie_path(out: Path, fmt: str) -> Path:
+    """Where the job's movie goes: beside its output folder, named after it."""
+    return beside(out, f".{fmt}")
+
+
 def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str | Path | None = None, *,
                    stale: list[float] = ()) -> MovieReport:
     """(Re)assemble the movie of output folder `out` from its job's frame plan (a folder made
@@ -435,7 +454,7 @@ def assemble_movie(out: Path, settings: MovieSettings | None = None, path: str |
         from renderfarm.io.movie import assemble
 
         settings = settings or MovieSettings()
-        movie = Path(path) if path else out.parent / f"{out.name}.{settings.format}"
+        movie = Path(path) if path else movie_path(out, settings.format)
         return assemble(_done_frames(out), movie, settings)
     if settings is None:
         settings = MovieSettings(**record.movie)
@@ -478,7 +497,7 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
                              "or allow gaps (--allow-gaps) to make the movie without them")
     still = len(plan) == 1
     target = Path(path) if path else (present[0][1].with_suffix(".png") if still
-                                       else out.parent / f"{out.name}.{settings.format}")
+                                       else movie_path(out, settings.format))
     sources = [(f, str(p), getattr(manifest.frames.get(p.name), "fingerprint", None), p.stat().st_size,
                 p.stat().st_mtime_ns) for f, p in present]
     digest = hashlib.sha256(json.dumps([sources, asdict(settings), str(target)]).encode()).hexdigest()[:24]
@@ -497,7 +516,16 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
         report = MovieReport(target, 1, 1, settings.fps, view=view, still=True)
     else:
         # Gaps are the plan's to find (above): the step between present frames says nothing.
-        report = assemble(present, target, replace(settings, allow_gaps=True), plan_checked=True)
+        try:
+            report = assemble(present, target, replace(settings, allow_gaps=True), plan_checked=True)
+        except MovieError as err:
+            if err.unreadable is None:
+                raise
+            again = render_command(record.scene, out, [err.unreadable], force=True)
+            raise MovieError(f"{err}; render it again with `{again}`", err.unreadable) from None
+        uneven = _uneven(plan)
+        if uneven:
+            report.notes.append(uneven)
         if missing:
             report.notes.insert(0, f"{gap}; the movie goes straight from each frame to the next one present")
     if stale_note:
@@ -505,6 +533,17 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
     record.made_movie = {"path": str(target), "digest": digest,
                          "report": {k: v for k, v in asdict(report).items() if k not in ("path", "notes")}}
     return report
+
+
+def _uneven(plan: list[float]) -> str | None:
+    """A note when the job's plan is not one evenly spaced run (its movie goes straight from each
+    frame to the next one of the plan, whatever lies between)."""
+    if len(plan) < 3:
+        return None
+    steps = {round(b - a, 9) for a, b in zip(plan, plan[1:])}
+    if len(steps) == 1:
+        return None
+    return f"the job's frames are not evenly spaced ({frames_spec(plan)}): the movie shows them one after another"
 
 
 def export_stills(out: Path, dest: str | Path | None = None, *, frames: list[float] | None = None,
@@ -516,7 +555,7 @@ def export_stills(out: Path, dest: str | Path | None = None, *, frames: list[flo
     from renderfarm.io.stills import write_stills
 
     done = _done_frames(out, frames)
-    folder = Path(dest) if dest else out.parent / f"{out.name}-{'stills' if max_size is None else 'thumbnails'}"
+    folder = Path(dest) if dest else beside(out, "-stills" if max_size is None else "-thumbnails")
     folder.mkdir(parents=True, exist_ok=True)
     return write_stills([(exr, folder / f"{exr.stem}.png") for _, exr in done], view=view, exposure=exposure,
                         max_size=max_size)

@@ -20,6 +20,7 @@ strictly (an unreadable job file is an error naming it, never silently replaced)
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import shlex
@@ -102,9 +103,13 @@ class JobRecord:
         if key == "resolution":
             return "the scene camera's"
         resolved = render_settings(self.settings)[0]
-        if hasattr(resolved, key) and getattr(resolved, key) is not None:
+        if key in ("spp", "max_depth", "denoise", "denoise_quality"):
             quality = self.settings.get("quality") or "final"
             return f"{_shown(getattr(resolved, key))} (from its quality preset, {quality})"
+        if key == "view":
+            return f"{resolved.view} (its integrator's)"
+        if key == "integrator":
+            return f"{resolved.integrator} (" + ("with --compat booga)" if resolved.compat else "the default)")
         return "the default"
 
     def to_json(self) -> dict[str, Any]:
@@ -115,9 +120,22 @@ class JobRecord:
 
 def _effective(settings: dict[str, Any]) -> tuple:
     """What job file settings mean for the frames: the render settings they resolve to (presets
-    applied) and the run's own (variant, seed, motion blur, shutter where it blurs)."""
+    applied) and the run's own (the variant they choose on this machine, seed, motion blur,
+    shutter where it blurs)."""
     render, variant, seed, motion_blur, shutter = render_settings(settings)
-    return render, variant, seed, motion_blur, shutter if motion_blur > 1 else None
+    return render, _resolved_variant(variant), seed, motion_blur, shutter if motion_blur > 1 else None
+
+
+@functools.lru_cache(maxsize=8)
+def _resolved_variant(asked: str) -> str:
+    """The Mitsuba variant `asked` ("auto" or a name) renders with here: `--variant llvm_ad_rgb` on
+    a job of "auto" that chose llvm is no difference."""
+    from renderfarm.scene.backend import choose
+
+    try:
+        return choose(asked).variant
+    except RenderError:
+        return asked  # not available here: compared by name
 
 
 def _shown(value: Any) -> str:
@@ -176,7 +194,7 @@ def _check_job(data: Any) -> None:
             raise ValueError(f"{key} is missing")
     need(isinstance(data["scene"], str) and bool(data["scene"]), "scene", "the scene file's path", data["scene"])
     frames = data.get("frames", [])
-    need(isinstance(frames, list) and all(isinstance(f, str) for f in frames), "frames",
+    need(isinstance(frames, list) and bool(frames) and all(isinstance(f, str) for f in frames), "frames",
          'a list of frame specs (["0-23"])', frames)
     for spec in frames:
         try:
@@ -216,6 +234,14 @@ def _check_job(data: Any) -> None:
     need(number(m.get("exposure")), "movie.exposure", "a number of stops", m.get("exposure"))
     need(data.get("preprocessor", "auto") in ("auto", "cpp", "pcpp"), "preprocessor", "auto, cpp or pcpp",
          data.get("preprocessor"))
+    naming = data["naming"]
+    pattern = naming.get("pattern") if isinstance(naming, dict) else naming
+    if isinstance(pattern, str) and pattern != "legacy":
+        try:  # the rules --name has (one run of #, no printf number, ...): a job file is no way around them
+            if FrameNaming.parse(pattern).pattern != pattern:
+                raise RenderError(f"frame name pattern {pattern!r} has no '#' for the frame number")
+        except RenderError as err:
+            raise ValueError(f"naming: {err}") from None
     made = data.get("made_movie")
     need(made is None or isinstance(made, dict), "made_movie", "an object or null", made)
 
@@ -260,13 +286,15 @@ def _num(value: float) -> str:
     return f"{value:g}" if float(f"{value:g}") == value else repr(value)
 
 
-def render_command(scene: str, out: str | Path, frames: list[float] | None = None) -> str:
+def render_command(scene: str, out: str | Path, frames: list[float] | None = None, *, force: bool = False) -> str:
     """The exact command that renders `frames` of the job in `out` (all of its plan: None) with
-    the job's settings; a shell can run it as printed."""
+    the job's settings (`force`: also those that are current); a shell can run it as printed."""
     parts = ["render-anim", shlex.quote(str(scene))]
     if frames:
         parts += ["--frames", shlex.quote(frames_spec(frames))]
     parts += ["--out", shlex.quote(str(out))]
+    if force:
+        parts.append("--force")
     return " ".join(parts)
 
 

@@ -80,14 +80,21 @@ def plan_run(request: RunRequest, default_frames: Callable[[], list[float]]) -> 
                          "did not change stay current)")
         elif not request.force:
             raise RenderError(f"{out} holds frames rendered from {existing.scene}, not {scene}; render into "
-                              "another --out, or add --force to start the folder afresh")
+                              "another --out, or add --force to render the job's frames from this scene")
         else:
-            plan = _fresh(request, scene, asked, default_frames, legacy_manifest=None)
-            plan.restart = True
-            return plan
+            # The job goes on with another scene (a copy, a new version): its plan and settings stay,
+            # every frame renders again.
+            notes.append(f"the job's scene was {existing.scene}: it renders {scene} now")
+            return _restart(request, existing, scene, asked, request.naming, [], notes)
     if existing is None:
         manifest = Manifest(out)
-        return _fresh(request, scene, asked, default_frames, legacy_manifest=manifest if manifest.frames else None)
+        if manifest.frames and manifest.recorded_scene not in (None, scene) and not request.force:
+            raise RenderError(f"{out} holds frames rendered from {manifest.recorded_scene}, not {scene}; render "
+                              "into another --out, or add --force to start the folder afresh")
+        legacy = manifest if manifest.frames and manifest.recorded_scene in (None, scene) else None
+        plan = _fresh(request, scene, asked, default_frames, legacy_manifest=legacy)
+        plan.restart = bool(manifest.frames) and legacy is None  # another scene's frames, forced
+        return plan
     return _existing(request, existing, asked, moved_from, notes)
 
 
@@ -118,15 +125,28 @@ def _existing(request: RunRequest, job: JobRecord, asked: list[float] | None, mo
                           + "\n  ".join(differences) + "\nleave these options out to render with the job's "
                           "settings, render into another --out, or add --force to render the whole job again "
                           "with the new ones")
+    # A new --name, or the job's own naming widened to the frames it could not hold.
+    plan = _restart(request, job, job.scene, asked, request.naming or (job.naming if unfit else None), differences,
+                    notes)
+    plan.moved_from = moved_from
+    return plan
+
+
+def _restart(request: RunRequest, job: JobRecord, scene: str, asked: list[float] | None,
+             naming: FrameNaming | None, differences: list[str], notes: list[str]) -> RunPlan:
+    """The job afresh (forced): its settings with the overrides given, its plan with the frames
+    asked, every frame rendered again; `naming` (a new one, or the job's for frames it cannot
+    hold) decided for the whole plan, else the job's own."""
+    overrides = {key: request.settings[key] for key in request.given}
     plan = sorted(set(job.plan()) | set(asked or []))
-    naming = (request.naming or job.naming).for_frames(plan) if (request.naming or unfit) else job.naming
-    record = JobRecord(job.scene, {**job.settings, **overrides}, job.movie, [frames_spec(plan)], naming,
-                       request.preprocessor, created=job.created)
-    notes.append(f"the job starts afresh ({'; '.join(differences)}): all {len(plan)} frame(s) of its plan are "
-                 "rendered again")
-    if naming != job.naming:
+    names = naming.for_frames(plan) if naming is not None else job.naming
+    record = JobRecord(scene, {**job.settings, **overrides}, {**job.movie, **request.movie}, [frames_spec(plan)],
+                       names, request.preprocessor, created=job.created)
+    why = f" ({'; '.join(differences)})" if differences else ""
+    notes.append(f"the job starts afresh{why}: all {len(plan)} frame(s) of its plan are rendered again")
+    if names != job.naming:
         notes.append(f"the frames named {job.naming.describe()} stay in the folder, outside the job")
-    return RunPlan(record, plan, restart=True, moved_from=moved_from, notes=notes)
+    return RunPlan(record, plan, restart=True, notes=notes)
 
 
 def _fresh(request: RunRequest, scene: str, asked: list[float] | None, default_frames: Callable[[], list[float]],
@@ -134,17 +154,25 @@ def _fresh(request: RunRequest, scene: str, asked: list[float] | None, default_f
     """A new job (plan_run's first rule); `legacy_manifest`: the manifest of a folder rendered
     before job files, whose frames keep their names and are the plan."""
     naming = request.naming
+    notes = []
     if legacy_manifest is not None:
+        # Its recorded frames are its plan, with the frames asked for.
         recorded = sorted({rec.frame for rec in legacy_manifest.frames.values()})
         frames = recorded if asked is None else asked
+        plan = sorted(set(recorded) | set(frames))
+        if len(plan) > len(recorded):
+            notes.append(f"{frames_spec(sorted(set(plan) - set(recorded)))} join the frames the folder holds, "
+                         f"now {len(plan)} frame(s)")
         if naming is None:
             naming = infer_naming(legacy_manifest, Path(request.scene).stem)
+        specs = [frames_spec(plan)]
     else:
         frames = default_frames() if asked is None else asked
         naming = (naming or default_naming(Path(request.scene).stem)).for_frames(frames)
-    record = JobRecord(scene, dict(request.settings), {**DEFAULT_MOVIE, **request.movie},
-                       [request.frames_spec or frames_spec(frames)], naming, request.preprocessor)
-    return RunPlan(record, frames)
+        specs = [request.frames_spec or frames_spec(frames)]
+    record = JobRecord(scene, dict(request.settings), {**DEFAULT_MOVIE, **request.movie}, specs, naming,
+                       request.preprocessor)
+    return RunPlan(record, frames, notes=notes)
 
 
 def infer_naming(manifest: Manifest, scene_stem: str) -> FrameNaming:

@@ -149,7 +149,7 @@ class FrameNaming:
             pattern = pattern[:-4]
         _check_user_pattern(pattern)
         if pattern and "#" not in pattern:
-            pattern += ".####"
+            pattern = pattern.rstrip(".") + ".####"  # `shot.` is shot.0012, not shot..0012
         return cls(pattern)
 
     @property

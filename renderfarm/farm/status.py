@@ -8,8 +8,9 @@ damaged) and its recorded fingerprint is the one a run of the job would record n
 (job.job_fingerprints: the scene file as it is now, parsed, and the job file's settings); a done frame with another fingerprint is
 *stale* (the scene or a setting changed since). Checking that parses the scene and poses every
 done frame (~0.3 ms a frame with the pose plan); `check_current=False` reports the manifest
-alone. A folder made before job files has no settings to compare with: it is reported by its
-manifest alone, its plan is the frames the manifest records, and the status says so.
+alone. A folder without a job file (made before job files, or its job file was removed: the
+frames' names tell which) has no settings to compare with: it is reported by its manifest alone,
+its plan is the frames the manifest records, and the status says so.
 
 A render (or denoise) that holds the folder's lock (farm.folderlock) is reported as running: its
 frames in progress are not told from the ones not started (nothing records them until they are
@@ -38,6 +39,7 @@ _STATE_WORDS = {"done": "done", "stale": "stale", "failed": "failed", "missing":
 MAX_LISTED_FAILURES = 12  # failed frames listed one a line in the text; the rest are counted
 MAX_ERROR_CHARS = 160  # of a failure's reason on its line (the JSON has all of it)
 DAMAGED = "the file is damaged"  # how a missing frame's error starts when its file is there but not intact
+_LEGACY_NAME = re.compile(r"frame_[+-]\d+\.\d+\.exr")  # frames.frame_stem's names: folders before job files
 _HOLDER_COMMAND = re.compile(r"\(pid \d+: (.*)\)\s*$", re.S)  # the command in output_lock's holder text
 
 
@@ -227,9 +229,9 @@ def job_status(out: Path, *, check_current: bool = True, workers: int | None = N
     else:
         plan = sorted({rec.frame for rec in manifest.frames.values()})
         no_job_file = len(problems)
-        problems.append(f"{out} has no {job_path(out).name} (rendered before job files): its plan is the frames "
-                        "its manifest records, its settings are unknown, so stale frames cannot be told from "
-                        "current ones")
+        problems.append(f"{out} has no {job_path(out).name} ({_why_no_job_file(manifest)}): its plan is the "
+                        "frames its manifest records, its settings are unknown, so stale frames cannot be told "
+                        "from current ones")
         naming = None
     records = _records_by_frame(manifest, plan, naming)
     variant = None
@@ -247,6 +249,18 @@ def job_status(out: Path, *, check_current: bool = True, workers: int | None = N
     if no_job_file is not None and status.finish_command:
         problems[no_job_file] += ", and the command below renders with the default settings"
     return status
+
+
+def _why_no_job_file(manifest: Manifest) -> str:
+    """Why a render folder has no job file, as its frames' names tell: the legacy names
+    (frame_+000012.500000.exr) are those of folders made before job files; a job file's naming
+    (swing.0012.exr) came with job files, so such a folder's job file was removed."""
+    names = list(manifest.frames)
+    if names and all(_LEGACY_NAME.fullmatch(name) for name in names):
+        return "made before job files"
+    if names:
+        return f"it was removed: frame names such as {min(names)} are those of a job with a job file"
+    return "made before job files, or it was removed"
 
 
 def _records_by_frame(manifest: Manifest, plan: list[float], naming: Any) -> dict[float, tuple[str, FrameRecord | None]]:
@@ -368,5 +382,7 @@ def _summarize(out: Path, scene: str | None, record: JobRecord | None, variant: 
     command = None
     if todo and scene:
         everything = record is not None and set(todo) == set(record.plan())
-        command = render_command(scene, out, None if everything else todo)
+        # The folder as an absolute path: the command runs from any directory (`status .` or
+        # `status j7` gave `--out .`, `--out j7`, which render elsewhere when run from another one).
+        command = render_command(scene, out.resolve(), None if everything else todo)
     return JobStatus(out, scene, record, variant, frames, counts, spent, left, command, problems, workers, per_frame)

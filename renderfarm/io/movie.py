@@ -53,7 +53,12 @@ _STDERR_LINES = 12
 
 class MovieError(RenderError):
     """The movie could not be made: bad frames (gaps, sizes, unreadable EXRs), no ffmpeg, or
-    ffmpeg failed. No movie file was written or replaced."""
+    ffmpeg failed. No movie file was written or replaced. `unreadable`: the frame whose EXR could
+    not be read, if that was why."""
+
+    def __init__(self, message: str, unreadable: float | None = None) -> None:
+        super().__init__(message)
+        self.unreadable = unreadable
 
 
 @dataclass(frozen=True)
@@ -306,7 +311,7 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
         try:
             size, header = _exr_header(path)
         except Exception as exc:
-            raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}") from None
+            raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}", unreadable=value) from None
         try:
             views.append(header_view(header, path))
         except RenderError as err:  # a view this version does not know: fatal unless one is given
@@ -372,7 +377,7 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
                 try:
                     rgba, header = read_exr(path)
                 except Exception as exc:
-                    raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}") from None
+                    raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}", unreadable=value) from None
                 if rgba.shape[:2] != (height, width):
                     raise MovieError(f"frame {_fmt(value)} ({path}) is {rgba.shape[1]}x{rgba.shape[0]}, "
                                      f"expected {width}x{height}; all frames must be the same size")

@@ -27,6 +27,16 @@ class StillsReport:
     paths: list[Path] = field(default_factory=list)
     views: Counter[str] = field(default_factory=Counter)
 
+    def summary(self) -> str:
+        """What `render-anim stills` says: "4 still(s) in j1-stills, view srgb", or with frames
+        seen through several views "4 still(s) in j1-stills, views: 3 srgb, 1 booga"."""
+        if not self.paths:
+            return "no stills written"
+        where = f"{len(self.paths)} still(s) in {self.paths[0].parent}"
+        if len(self.views) == 1:
+            return f"{where}, view {next(iter(self.views))}"
+        return f"{where}, views: " + ", ".join(f"{n} {v}" for v, n in self.views.most_common())
+
 
 def write_still(exr_path: str | os.PathLike[str], png_path: str | os.PathLike[str], *, view: str | None = None,
                 exposure: float = 0.0, max_size: int | None = None) -> str:

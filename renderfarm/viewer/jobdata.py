@@ -108,8 +108,19 @@ def requested_frames(folder: Path, spec: str) -> list[float]:
     return frames
 
 
-def rerender_command(folder: Path, frames: list[float]) -> str:
-    """The exact command that renders `frames` of the job in `folder` again with its settings."""
+def current_frames(folder: Path, frames: list[float]) -> list[float]:
+    """Those of `frames` that are done and current in the job in `folder` (renderfarm.farm.status,
+    the scene parsed: as far as could be checked), which a run skips unless --force."""
+    from renderfarm.farm.status import job_status
+
+    wanted = set(frames)
+    return [f.frame for f in job_status(folder).frames if f.frame in wanted and f.state == "done"] if wanted else []
+
+
+def rerender_command(folder: Path, frames: list[float], *, force: bool | None = None) -> str:
+    """The exact command that renders `frames` of the job in `folder` again with its settings;
+    with --force when one of them is done and current (a run would skip it: "1 of 1 frames are
+    current and skipped"), or as `force` says."""
     from renderfarm.farm.jobfile import read_job, render_command
     from renderfarm.farm.manifest import Manifest
 
@@ -117,8 +128,23 @@ def rerender_command(folder: Path, frames: list[float]) -> str:
     scene = record.scene if record is not None else Manifest(folder).recorded_scene
     if not scene:
         raise RenderError(f"{folder}: neither its job file nor its manifest names the scene")
+    if force is None:
+        force = bool(current_frames(folder, frames))
     # The folder as an absolute path: the command is pasted into other terminals, other folders.
-    return render_command(scene, Path(folder).resolve(), frames)
+    return render_command(scene, Path(folder).resolve(), frames, force=force)
+
+
+def command_json(folder: Path, spec: str) -> dict[str, Any]:
+    """The viewer's /api/command: {"command": the command that renders the frames of the frame
+    spec `spec` again (requested_frames; empty: the job's own command, which renders what is not
+    done), "spec": their spec (None for none), "current": how many of them are done and current,
+    "force": whether the command has --force (for those: a run would skip them without)}."""
+    from renderfarm.farm.jobfile import frames_spec
+
+    frames = requested_frames(folder, spec)
+    current = current_frames(folder, frames)
+    return {"command": rerender_command(folder, frames, force=bool(current)),
+            "spec": frames_spec(frames) if frames else None, "current": len(current), "force": bool(current)}
 
 
 @dataclass(slots=True)

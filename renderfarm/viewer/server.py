@@ -7,7 +7,8 @@ Routes (GET):
     /api/job                 the folder: renderfarm.viewer.jobdata.folder_json (the status JSON
                              of `render-anim status --json`, plus kind, name, fps, labels, reports)
     /api/command?frames=SPEC {"command": the exact command that re-renders those frames (a frame
-                             spec, `2,3` or `0-5`, of frames the job has), "spec"}
+                             spec, `2,3` or `0-5`, of frames the job has; with --force when one
+                             of them is done and current), "spec", "current": how many are, "force"}
     /api/frame/FILE          what FILE's EXR header records (variant, view, versions, ...) and its size
     /thumb/FILE              FILE's cached thumbnail (renderfarm.io.sheet.thumbnail)
     /frame/FILE?exposure=S   FILE at full size through its recorded view, S stops brighter
@@ -208,11 +209,7 @@ class ViewerHandler(BaseHTTPRequestHandler):
         elif path == "/api/job":
             self._send_json(jobdata.folder_json(server.folder))
         elif path == "/api/command":
-            from renderfarm.farm.jobfile import frames_spec
-
-            frames = jobdata.requested_frames(server.folder, ",".join(query.get("frames", [])))
-            self._send_json({"command": jobdata.rerender_command(server.folder, frames),
-                             "spec": frames_spec(frames) if frames else None})
+            self._send_json(jobdata.command_json(server.folder, ",".join(query.get("frames", []))))
         elif path.startswith("/api/frame/"):
             self._send_json(frame_header(_inside(server.folder, path.removeprefix("/api/frame/"))))
         elif path.startswith("/thumb/"):

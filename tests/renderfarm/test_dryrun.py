@@ -11,6 +11,7 @@ import pytest
 from bsdl.parser import parse
 from renderfarm.errors import RenderError
 from renderfarm.farm.dryrun import dry_run
+from renderfarm.farm.folderlock import output_lock
 from renderfarm.farm.job import InProcess, LocalWorkers, RenderJob, run_job
 from renderfarm.farm.jobfile import read_job
 from renderfarm.io.movie import MovieSettings
@@ -72,6 +73,9 @@ def test_a_dry_run_skips_current_frames_and_leaves_the_folder_as_it_was(tmp_path
     forced = dry_run(RenderJob.for_scene(scene, TINY, frames="0:3", out=out, movie=None, force=True,
                                          executor=LocalWorkers(workers=1)), record)
     assert forced.to_render == 3 and forced.estimate_seconds > 0 and _snapshot(out) == before
+    # QA: --force said "none current" of frames that are current, only forced.
+    assert (forced.current, forced.forced) == (0, 3)
+    assert "3 current, rendered again (--force), 3 to render" in forced.text() and "none current" not in forced.text()
 
 
 def test_the_resolution_is_the_camera_s_times_the_preset_scale_and_in_process_calibrates_here(
@@ -117,3 +121,23 @@ def test_the_range_and_the_names_follow_the_frames_values_not_the_typed_order(
     assert (report.first_file, report.last_file) == (naming.filename(first), naming.filename(last))
     text = report.text()
     assert words in text and f"names:      {naming.filename(first)} ... {naming.filename(last)}" in text, text
+
+
+def test_a_dry_run_into_a_folder_a_render_holds_says_the_run_would_be_refused(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """QA: `--dry-run` into a folder where a render is running printed a plain plan, while the real
+    run is refused (`error: j7 is in use by render-anim (pid ...)`). Now a note says so."""
+    import os
+
+    import renderfarm.farm.dryrun as dryrun
+
+    monkeypatch.setattr(dryrun, "_calibrate", lambda *args: None)  # the plan only: no render
+    out = tmp_path / "j7"
+    job = RenderJob.for_scene(parse(SWING), TINY, frames="0:3", out=out, executor=LocalWorkers(workers=1), movie=None)
+    assert not any("render is running" in p for p in dry_run(job, None).problems)
+    with output_lock(out):  # as a render holds it
+        report = dry_run(job, None)
+    said = [p for p in report.problems if "render is running" in p]
+    assert len(said) == 1 and said[0].startswith(f"a render is running in {out} (pid {os.getpid()}, since ")
+    assert "this run would be refused until it ends" in said[0]
+    assert f"note: {said[0]}" in report.text() and report.to_render == 3

@@ -437,7 +437,7 @@ def test_an_interrupt_during_long_frames_ends_the_run_at_once(tmp_path: Path) ->
             proc.kill()
             proc.wait()
     assert proc.returncode == 130 and took < 5.0, (took, err)
-    assert "run the same command to resume" in err and "Traceback" not in err
+    assert "renders what is left" in err and "Traceback" not in err
 
 
 def test_ctrl_c_in_a_terminal_reaches_only_the_main_process(tmp_path: Path) -> None:
@@ -464,13 +464,13 @@ def test_ctrl_c_in_a_terminal_reaches_only_the_main_process(tmp_path: Path) -> N
     assert len(groups) == 2 and proc.pid not in groups  # each worker leads a group of its own
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "winding down" not in err and "KeyboardInterrupt" not in err, err
-    assert err.strip().endswith("run the same command to resume")
+    assert err.strip().endswith("renders what is left")
 
 
 def test_another_scene_into_a_used_folder_is_refused_unless_forced(tmp_path: Path) -> None:
     """Frames of two scenes in one folder would make one movie: a render into a folder whose
-    manifest names another scene stops (nothing touched); with --force the folder starts afresh
-    and only the new scene's frames count."""
+    manifest names another scene stops (nothing touched); with --force the job renders its whole
+    plan (0-3 and the frames asked) from the new scene, and only the new scene's frames count."""
     first = write_scene(tmp_path)
     (tmp_path / "b").mkdir()
     second = write_scene(tmp_path / "b", dx="-4")  # same file name, another folder
@@ -485,8 +485,9 @@ def test_another_scene_into_a_used_folder_is_refused_unless_forced(tmp_path: Pat
     assert r.returncode == 0, r.stderr
     manifest = Manifest(out)
     assert manifest.recorded_scene == str(second.resolve())
-    assert sorted(f for f, _ in manifest.done_frames()) == [0.0, 1.0]
-    assert json.loads(r.stdout.splitlines()[-1])["movie"]  # of the two new frames only
+    assert sorted(f for f, _ in manifest.done_frames()) == [0.0, 1.0, 2.0, 3.0]
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert sorted(summary["rendered"]) == [0.0, 1.0, 2.0, 3.0] and summary["movie"]  # every frame from the new scene
 
 
 # --- a really full disk (bug: OpenEXR's RuntimeError was not recognised as one) -----------------

@@ -363,3 +363,124 @@ def test_re_denoising_keeps_frames_current(tmp_path: Path) -> None:
     assert cli("denoise", str(out), "--denoise-quality", "high", "--no-movie").returncode == 0
     again = cli(str(SWING), "-o", str(out), "--no-movie")
     assert again.returncode == 0 and "0 rendered, 2 skipped" in again.stdout, again.stdout + again.stderr
+
+
+# --- the second QA pass ----------------------------------------------------------------------------
+
+@pytest.mark.integration
+def test_force_with_another_scene_keeps_the_plan_and_the_settings(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-3", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    other = _swing_copy(tmp_path / "copy")
+    refused = cli(str(other), "-o", str(out))
+    assert refused.returncode == 2 and "add --force to render the job's frames from this scene" in refused.stderr
+    forced = cli(str(other), "-o", str(out), "--force", "--no-movie")
+    assert forced.returncode == 0, forced.stderr
+    assert "it renders" in forced.stderr and "all 4 frame(s) of its plan are rendered again" in forced.stderr
+    record = read_job(out)
+    assert record.scene == str(other.resolve()) and record.plan() == [0.0, 1.0, 2.0, 3.0]
+    assert record.settings["resolution"] == [32, 32] and "4 rendered" in forced.stdout
+
+
+@pytest.mark.integration
+def test_sigterm_ends_a_render_like_ctrl_c_with_the_command_that_resumes_it(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    out = tmp_path / "swing"
+    proc = subprocess.Popen([sys.executable, "-m", "renderfarm.cli", str(SWING), "-f", "0-3", *SMALL, "-o", str(out),
+                             "-j", "1", "--force", "--log-json", "--no-movie"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "2"})
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (out / "swing.0001.exr").exists():
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stderr
+    event = json.loads(stdout.splitlines()[-1])
+    assert event["event"] == "interrupted" and event["signal"] == "SIGTERM"
+    assert shlex.split(event["resume_command"]) == ["render-anim", str(SWING), "--out", str(out)]  # no --force
+    assert "Traceback" not in stderr
+    resumed = cli(*shlex.split(event["resume_command"])[1:], "--no-movie")
+    assert resumed.returncode == 0 and "2 rendered, 2 skipped" in resumed.stdout
+
+
+@pytest.mark.integration
+def test_out_dot_puts_the_movie_beside_the_folder(tmp_path: Path) -> None:
+    out = tmp_path / "shot"
+    out.mkdir()
+    run = cli(str(SWING), "-f", "0-2", *SMALL, "-o", ".", cwd=out)
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "shot.mp4").exists() and not (out / ".mp4").exists()
+
+
+@pytest.mark.integration
+def test_a_folder_without_its_job_file_adds_frames_to_what_it_holds(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    (out / JOB_NAME).unlink()
+    more = cli(str(SWING), "-f", "3", *SMALL, "-o", str(out))
+    assert more.returncode == 0, more.stderr
+    assert "join the frames the folder holds, now 4 frame(s)" in more.stderr and "still:" not in more.stdout
+    assert read_job(out).plan() == [0.0, 1.0, 2.0, 3.0] and movie_fps_and_frames(tmp_path / "swing.mp4")[1] == 4
+
+
+@pytest.mark.integration
+def test_an_unreadable_frame_stops_the_movie_with_the_command_that_renders_it_again(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    exr = out / "swing.0001.exr"
+    data = bytearray(exr.read_bytes())
+    data[len(data) // 2:] = bytes(len(data) - len(data) // 2)  # same size, its pixels gone
+    exr.write_bytes(bytes(data))
+    movie = cli("movie", str(out))
+    assert movie.returncode == 2 and "cannot read" in movie.stderr
+    command = movie.stderr.split("render it again with `", 1)[1].split("`", 1)[0]
+    assert shlex.split(command) == ["render-anim", str(SWING), "--frames", "1", "--out", str(out), "--force"]
+    assert cli(*shlex.split(command)[1:]).returncode == 0 and (tmp_path / "swing.mp4").exists()
+
+
+@pytest.mark.integration
+def test_the_variant_and_the_view_are_compared_and_named_by_what_they_are(tmp_path: Path) -> None:
+    from renderfarm.scene import backend
+
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    same = cli(str(SWING), "-f", "0", "--variant", backend.choose("auto").variant, "-o", str(out), "--no-movie")
+    assert same.returncode == 0, same.stderr  # what "auto" chose here: no difference
+    view = cli(str(SWING), "-f", "0", "--view", "booga", "-o", str(out))
+    assert view.returncode == 2 and "--view: the job has srgb (its integrator's), this run asks for booga" in view.stderr
+
+
+def test_a_job_file_cannot_hold_what_the_options_refuse(tmp_path: Path) -> None:
+    for field, value, message in (("naming", "a##b##", "naming: frame name pattern"),
+                                  ("frames", [], "frames must be a list of frame specs")):
+        write_job(tmp_path, _record())
+        data = json.loads((tmp_path / JOB_NAME).read_text())
+        data[field] = value
+        (tmp_path / JOB_NAME).write_text(json.dumps(data))
+        with pytest.raises(RenderError, match=message):
+            read_job(tmp_path)
+
+
+@pytest.mark.integration
+def test_an_uneven_plan_is_said_in_the_movie(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-3", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    run = cli(str(SWING), "-f", "6", "-o", str(out))
+    assert run.returncode == 0, run.stderr
+    assert "the job's frames are not evenly spaced (0-3,6): the movie shows them one after another" in run.stderr
+
+
+def test_usage_errors_and_odd_values_under_log_json_and_in_names() -> None:
+    r = subprocess.run([sys.executable, "-m", "renderfarm.cli", str(SWING), "--spp", "0", "--log-json"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    event = json.loads(r.stdout.splitlines()[-1])
+    assert event["event"] == "error" and event["usage"] and "--spp" in event["message"]
+    from renderfarm.farm.naming import FrameNaming
+
+    assert FrameNaming.parse("shot.").filename(12) == "shot.0012.exr"
+    with pytest.raises(RenderError, match="frame 1E[+]400 is too large"):
+        parse_frames("1e400")

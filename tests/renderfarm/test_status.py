@@ -165,7 +165,7 @@ def test_a_folder_made_before_job_files_is_reported_by_its_manifest(tmp_path: Pa
     assert [f.state for f in status.frames] == ["done", "missing", "done"]
     assert [f.file for f in status.frames] == ["frame_+000000.000000.exr", "frame_+000001.500000.exr",
                                                "frame_+000007.250000.exr"]
-    assert any("no job.json" in p for p in status.problems)
+    assert any("no job.json (made before job files)" in p for p in status.problems)
     assert status.finish_command is not None and "--frames 1.5" in status.finish_command
     assert any("the command below renders with the default settings" in p for p in status.problems)
 
@@ -344,3 +344,40 @@ def test_status_during_a_running_render_says_so_and_offers_the_command_for_after
     after = job_status(out)
     assert after.running is None and "a render is running" not in after.text()
     assert "\nfinish the job with: " in after.text()
+
+
+def test_a_folder_whose_job_file_was_removed_is_not_said_to_predate_job_files(tmp_path: Path) -> None:
+    """QA: a folder without job.json whose frames have a job's names (swing.0000.exr) was said to
+    be "rendered before job files". Its names tell: its job file was removed."""
+    out = tmp_path / "swing"
+    _render(SWING, out, "0:2")
+    (out / "job.json").unlink()
+    status = job_status(out)
+    assert status.record is None and [f.state for f in status.frames] == ["done", "done"]
+    said = [p for p in status.problems if "no job.json" in p]
+    assert len(said) == 1 and "before job files" not in said[0], said
+    assert f"{out} has no job.json (it was removed: frame names such as swing.0000.exr are those of a job " \
+           "with a job file)" in said[0]
+    assert said[0] in status.text()
+
+
+def test_the_finish_command_names_the_folder_by_its_absolute_path(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """QA: `status j7` offered `--out j7`, and `status .` `--out .`, which render somewhere else
+    when run from another directory (the viewer's command is absolute). Now it is absolute, from
+    wherever status ran, and runs as printed from any directory."""
+    out = tmp_path / "j7"
+    _render(SWING, out, "0:2")
+    write_job(out, read_job(out).with_frames("0:3"))  # frame 2 joins the plan, not rendered yet
+    expected = f"render-anim {SWING.resolve()} --frames 2 --out {out.resolve()}"
+    monkeypatch.chdir(tmp_path)
+    assert job_status(Path("j7")).finish_command == expected
+    assert json.loads(CliRunner().invoke(main, ["status", "j7", "--json"]).output)["finish_command"] == expected
+    monkeypatch.chdir(out)
+    status = job_status(Path("."))
+    assert status.finish_command == expected and f"finish the job with: {expected}" in status.text()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    _finish(expected)
+    assert job_status(out).complete and not any(elsewhere.iterdir())

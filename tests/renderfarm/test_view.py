@@ -188,12 +188,12 @@ def test_render_view_movie_override_and_stills_from_the_command_line(tmp_path: P
     assert r.returncode == 0 and "view srgb" in r.stdout, r.stderr
     # Stills: the exact bytes; thumbnails fit the size asked for.
     r = cli("stills", str(out), "--frames", "1")
-    assert r.returncode == 0 and "1 still(s)" in r.stdout and "1 booga" in r.stdout, r.stderr
+    assert r.returncode == 0 and "1 still(s)" in r.stdout and "view booga" in r.stdout, r.stderr
     rgb = read_exr(out / "scene.0001.exr")[0][..., :3]
     still = tmp_path / "out-stills" / "scene.0001.png"
     assert np.array_equal(decode(still, 32, 24)[0], booga_bytes(rgb))
     r = cli("stills", str(out), "--thumbnail", "8", "--view", "srgb")
-    assert r.returncode == 0 and "2 still(s)" in r.stdout and "2 srgb" in r.stdout, r.stderr
+    assert r.returncode == 0 and "2 still(s)" in r.stdout and "view srgb" in r.stdout, r.stderr
     assert decode(tmp_path / "out-thumbnails" / "scene.0000.png", 8, 6).shape == (1, 6, 8, 3)
     # Without --view a path-traced render is sRGB; bad input is a message, not a traceback.
     r = cli(str(scene), "--frames", "0", "--spp", "1", "--no-denoise", "--resolution", "8x8", "--workers", "1",

@@ -4,6 +4,7 @@ and a golden-check report beside it, the command's start and Ctrl-C, and the pag
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import os
@@ -24,7 +25,7 @@ from PIL import Image
 from renderfarm.checks.golden import CheckResult, FrameCheck, compare_images, write_report
 from renderfarm.cli import main
 from renderfarm.farm.folderlock import output_lock
-from renderfarm.farm.jobfile import render_command
+from renderfarm.farm.jobfile import frames_spec, read_job, render_command, write_job
 from renderfarm.farm.status import job_status
 from renderfarm.viewer import headless
 from renderfarm.viewer.server import start
@@ -90,7 +91,8 @@ def test_routes(viewer, render_dir: Path) -> None:  # noqa: ANN001
     assert "died" in data["frames"][2]["error"]
     assert data["reports"] == [{"name": "swing", "title": "render-anim check: scenes/swing.bsdl3"}]
     status, _, body = get(viewer, "/api/command?frames=2,3")
-    assert json.loads(body) == {"command": render_command(str(SCENE), job.resolve(), [2.0, 3.0]), "spec": "2,3"}
+    assert json.loads(body) == {"command": render_command(str(SCENE), job.resolve(), [2.0, 3.0]), "spec": "2,3",
+                                "current": 0, "force": False}
     name = data["frames"][0]["file"]
     status, kind, thumb = get(viewer, f"/thumb/{name}")
     assert status == 200 and kind == "image/png" and (job / ".thumbnails").is_dir()
@@ -228,6 +230,7 @@ def test_the_page_in_chromium(browser, viewer, render_dir: Path) -> None:  # noq
                                       "document.getElementById('copied').textContent")
     expected = render_command(str(SCENE), (render_dir / "swing").resolve(), [2.0, 3.0])
     assert browser.find_element(By.ID, "command").text == expected
+    assert browser.find_element(By.ID, "selection-label").text == "2 frame(s) selected: re-render them with"
     assert "selected" in cells[2].get_attribute("class") and "selected" in cells[3].get_attribute("class")
     clipboard = browser.execute_async_script("const done = arguments[0]; "
                                              "navigator.clipboard.readText().then(done, (e) => done('error: ' + e));")
@@ -236,7 +239,9 @@ def test_the_page_in_chromium(browser, viewer, render_dir: Path) -> None:  # noq
     ActionChains(browser).key_down(Keys.CONTROL).click(cells[0]).key_up(Keys.CONTROL).perform()
     assert headless.wait_for(browser, "document.getElementById('command').dataset.frames == '0,2,3'")
     assert browser.find_element(By.ID, "command").text == render_command(
-        str(SCENE), (render_dir / "swing").resolve(), [0.0, 2.0, 3.0])
+        str(SCENE), (render_dir / "swing").resolve(), [0.0, 2.0, 3.0], force=True)  # frame 0 is current
+    assert browser.find_element(By.ID, "selection-label").text == (
+        "3 frame(s) selected (1 of them done and current, which a run skips unless --force): re-render them with")
     assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
 
 
@@ -321,7 +326,8 @@ def test_the_command_route_takes_a_frame_spec_of_the_job_s_frames(viewer, render
     job = (render_dir / "swing").resolve()
     status, _, body = get(viewer, "/api/command?frames=1-3")
     assert status == 200
-    assert json.loads(body) == {"command": render_command(str(SCENE), job, [1.0, 2.0, 3.0]), "spec": "1-3"}
+    assert json.loads(body) == {"command": render_command(str(SCENE), job, [1.0, 2.0, 3.0], force=True),
+                                "spec": "1-3", "current": 1, "force": True}
     status, _, body = get(viewer, "/api/command?frames=0:5:2")
     assert status == 200 and json.loads(body)["spec"] == "0-4x2"
     for query, said in (("0-5", "frame(s) 5 not in the job (its frames: 0-4)"),
@@ -386,3 +392,43 @@ def test_the_page_shows_a_running_render(browser, render_dir: Path, tmp_path: Pa
         server.shutdown()
         server.server_close()
         thread.join(10)
+
+
+def test_the_command_for_current_frames_has_force(viewer, render_dir: Path, tmp_path: Path) -> None:  # noqa: ANN001
+    """QA: with a done, current frame selected the page offered `render-anim SCENE --frames 1 --out
+    DIR`, which skips it ("1 of 1 frames are current and skipped"). When any selected frame is
+    done and current the command has --force; failed, missing and stale frames need none."""
+    import shutil
+
+    job = (render_dir / "swing").resolve()
+    for query, frames, current in (("1", [1.0], 1), ("0,1,4", [0.0, 1.0, 4.0], 3), ("1-3", [1.0, 2.0, 3.0], 1),
+                                   ("2,3", [2.0, 3.0], 0)):
+        status, _, body = get(viewer, f"/api/command?frames={query}")
+        assert status == 200 and json.loads(body) == {
+            "command": render_command(str(SCENE), job, frames, force=current > 0), "spec": frames_spec(frames),
+            "current": current, "force": current > 0}, (query, body)
+    assert "--force" not in json.loads(get(viewer, "/api/command?frames=")[2])["command"]  # the job's own command
+    # A stale frame is rendered by a plain run: no --force for it.
+    scene = tmp_path / "swing.bsdl3"
+    scene.write_text(SCENE.read_text().replace("background [.3,.3,.3];", "background [.4,.4,.4];"))
+    folder = tmp_path / "stale"
+    shutil.copytree(render_dir / "swing", folder, ignore=shutil.ignore_patterns(".thumbnails"))
+    write_job(folder, dataclasses.replace(read_job(folder), scene=str(scene)))
+    from renderfarm.viewer.jobdata import command_json
+
+    assert job_status(folder).frames[1].state == "stale"
+    assert command_json(folder, "1") == {"command": render_command(str(scene), folder.resolve(), [1.0]),
+                                         "spec": "1", "current": 0, "force": False}
+
+
+def test_the_stills_summary_names_the_view_once_or_counts_each() -> None:
+    """QA: `stills j1` said "4 still(s) in j1-stills (view 4 srgb)". The summary the command prints
+    (renderfarm.io.stills.StillsReport.summary) names one view, or counts frames by view."""
+    from collections import Counter
+
+    from renderfarm.io.stills import StillsReport
+
+    paths = [Path("j1-stills") / f"swing.{k:04d}.png" for k in range(4)]
+    assert StillsReport(paths, Counter(srgb=4)).summary() == "4 still(s) in j1-stills, view srgb"
+    assert StillsReport(paths, Counter(srgb=3, booga=1)).summary() == "4 still(s) in j1-stills, views: 3 srgb, 1 booga"
+    assert StillsReport().summary() == "no stills written"

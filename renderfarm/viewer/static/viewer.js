@@ -163,11 +163,19 @@ async function updateCommand(copy = true) {
     $("copied").textContent = "";
     return;
   }
-  $("selection-label").textContent = `${chosen.length} frame(s) selected: re-render them${busy} with`;
+  const label = $("selection-label");
+  label.textContent = `${chosen.length} frame(s) selected: re-render them${busy} with`;
   // String(number) is the shortest form that reads back as the same double, as Python's repr.
   const values = chosen.map((f) => String(f.frame)).join(",");
   try {
     const data = await getJson(`/api/command?frames=${encodeURIComponent(values)}`);
+    // A run skips done and current frames: the server's command then has --force, and says so here.
+    if (data.force) {
+      const part = data.current === chosen.length ? (chosen.length === 1 ? "done and current" : "all done and current")
+        : `${data.current} of them done and current`;
+      label.textContent = `${chosen.length} frame(s) selected (${part}, which a run skips unless --force): `
+        + `re-render them${busy} with`;
+    }
     command.textContent = data.command;
     command.dataset.frames = values;
     if (!copy) return;
