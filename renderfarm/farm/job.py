@@ -515,6 +515,7 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
         view = write_still(present[0][1], target, view=settings.view, exposure=settings.exposure)
         report = MovieReport(target, 1, 1, settings.fps, view=view, still=True)
     else:
+        _drop_old_still(out, made)
         # Gaps are the plan's to find (above): the step between present frames says nothing.
         try:
             report = assemble(present, target, replace(settings, allow_gaps=True), plan_checked=True)
@@ -533,6 +534,14 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
     record.made_movie = {"path": str(target), "digest": digest,
                          "report": {k: v for k, v in asdict(report).items() if k not in ("path", "notes")}}
     return report
+
+
+def _drop_old_still(out: Path, made: dict) -> None:
+    """The still a one-frame job wrote beside its EXR, once the job has grown into a movie: it
+    was this job's picture, made here, and would now stand for one frame of many."""
+    old = Path(made.get("path", ""))
+    if made.get("report", {}).get("still") and old.suffix == ".png" and old.parent.resolve() == out.resolve():
+        old.unlink(missing_ok=True)
 
 
 def _uneven(plan: list[float]) -> str | None:

@@ -195,6 +195,9 @@ def test_a_one_frame_job_writes_a_still_not_a_movie(tmp_path: Path) -> None:
     with Image.open(tmp_path / "ball" / "ball.0000.png") as png:
         assert png.size == (24, 24)
         assert max(png.convert("RGB").getpixel((12, 12))) > 0  # the lit red ball
+    grown = cli(str(scene), "-f", "1-2", "--spp", "2", "--out", str(tmp_path / "ball"))  # a movie now
+    assert grown.returncode == 0 and (tmp_path / "ball.mp4").exists(), grown.stderr
+    assert not (tmp_path / "ball" / "ball.0000.png").exists()  # the one-frame job's still went with it
 
 
 def test_a_mistyped_command_is_named() -> None:
