@@ -390,7 +390,6 @@ def render(scene: str, **options: Any) -> None:
     o = SimpleNamespace(**options)
     ctx = click.get_current_context()
     given = {name for name in options if ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)}
-    from renderfarm.farm.jobfile import render_command
     from renderfarm.farm.progress import json_event
 
     try:
@@ -410,16 +409,16 @@ def render(scene: str, **options: Any) -> None:
             return
         progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
         stopped_by = _stop_on_sigterm()
+        events = _RenderEvents(progress, o.quiet, o.log_json)
         try:
-            result = run_job(job, _RenderEvents(progress, o.quiet, o.log_json))
+            result = run_job(job, events)
         except KeyboardInterrupt:
             progress.close()
-            # What is left, without --force: the frames this run finished stay finished.
-            resume = render_command(job.record.scene, job.out)
+            resume = _resume_command(job, events.rendered)
             if o.log_json:
                 json_event("interrupted", {"out": str(job.out), "signal": stopped_by[0], "resume_command": resume})
-            click.echo(f"interrupted ({stopped_by[0]}): finished frames are kept in {job.out}; `{resume}` renders "
-                       "what is left", err=True)
+            what = f"`{resume}` renders what is left" if resume else "run the same command to resume"
+            click.echo(f"interrupted ({stopped_by[0]}): finished frames are kept in {job.out}; {what}", err=True)
             sys.exit(143 if stopped_by[0] == "SIGTERM" else 130)
     except (bsdl.BSDLError, RenderError, OSError) as err:
         if o.log_json:  # the stream says why it ends; the message itself follows on standard error
@@ -428,6 +427,20 @@ def render(scene: str, **options: Any) -> None:
             json_event("error", {"message": text.removeprefix("error: ")})
         raise
     sys.exit(_render_status(result, o.log_json))
+
+
+def _resume_command(job: Any, rendered: set[float]) -> str | None:
+    """The command that renders what an interrupted run left: the job's plan (its current frames
+    skip themselves), or under --force the frames this run had not finished yet, forced again;
+    None before the job file was written (the same command then is the one)."""
+    from renderfarm.farm.jobfile import job_path, render_command
+
+    if not job_path(job.out).exists():
+        return None
+    if job.force:
+        left = [f for f in job.frames if f not in rendered]
+        return render_command(job.record.scene, job.out, left, force=True) if left else None
+    return render_command(job.record.scene, job.out)
 
 
 def _stop_on_sigterm() -> list[str]:
@@ -499,6 +512,7 @@ class _RenderEvents:
 
     def __init__(self, progress: Any, quiet: bool, log_json: bool) -> None:
         self.progress, self.quiet, self.log_json = progress, quiet, log_json
+        self.rendered: set[float] = set()  # the frames this run finished (what an interrupt keeps)
 
     @staticmethod
     def scene_warnings(scene: bsdl.Scene, log_json: bool) -> None:
@@ -519,6 +533,8 @@ class _RenderEvents:
         from renderfarm.farm.progress import json_event
 
         if kind in FARM_EVENTS:
+            if kind == "frame":
+                self.rendered.add(data["frame"])
             self.progress.event(kind, data)
         elif kind == "warning":
             if self.log_json:
@@ -582,6 +598,13 @@ def _render_status(result: Any, log_json: bool) -> int:
     return status
 
 
+def _format_of(output: str | None) -> str | None:
+    """The movie format an --output file's suffix names (.mp4, .mpg/.mpeg), if any: it chooses
+    the format where --format is not given."""
+    suffix = Path(output).suffix.lower() if output else ""
+    return {".mp4": "mp4", ".mpg": "mpg", ".mpeg": "mpg"}.get(suffix)
+
+
 def _stale_frames(out: Path) -> list[float]:
     """The done frames of the job in `out` that its scene and settings would render differently
     now (farm.status), for the movie's note; none where that cannot be told (no scene file)."""
@@ -628,7 +651,7 @@ def movie(out_dir: str, fps: float | None, fmt: str | None, exposure: float | No
         record = read_job(out_dir)
         job = record.movie if record else {}
         settings = MovieSettings(fps=job.get("fps", 24.0) if fps is None else fps,
-                                 format=job.get("format", "mp4") if fmt is None else fmt,
+                                 format=fmt or _format_of(output) or job.get("format", "mp4"),
                                  exposure=job.get("exposure", 0.0) if exposure is None else exposure,
                                  allow_gaps=allow_gaps, view=view)
         _print_movie(assemble_movie(Path(out_dir), settings, output, stale=_stale_frames(Path(out_dir))))

@@ -19,6 +19,7 @@ MAX_FRAMES = 1_000_000
 # Frame files are named with a frame's decimals exactly (frame_stem); beyond this many a
 # value is more likely a typo than a frame, and its name would grow without bound.
 MAX_DECIMALS = 9
+_PLAIN_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?", re.ASCII)
 
 
 _NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
@@ -45,6 +46,11 @@ def _number(text: str, spec: str, part: str) -> Decimal:
         raise _error(spec, f"{text!r} is not a number") from None
     if not value.is_finite():
         raise _error(spec, f"{text!r} is not a finite number")
+    if not _PLAIN_NUMBER.fullmatch(text):  # Decimal also takes 1_0 and other scripts' digits
+        raise _error(spec, f"{text!r} is not a number written with the digits 0-9")
+    exponent = value.normalize().as_tuple().exponent
+    if isinstance(exponent, int) and -exponent > MAX_DECIMALS:  # before a float rounds it away
+        raise _error(spec, f"{text} has more than {MAX_DECIMALS} decimals")
     return value
 
 
@@ -108,7 +114,7 @@ def parse_frames(spec: str) -> list[float]:
         else:
             raise _error(spec, f"{part!r} is neither a frame nor a range")
         for v in values:
-            f = float(v)
+            f = float(v) + 0.0  # -0 is frame 0 (one frame, one file)
             if not math.isfinite(f):  # 1e400: a finite decimal, but no frame a float can hold
                 raise _error(spec, f"frame {v} is too large")
             decimals = len(format(Decimal(repr(abs(f))), "f").partition(".")[2].rstrip("0"))

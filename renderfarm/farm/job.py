@@ -28,7 +28,16 @@ from renderfarm.scene.translate import RenderSettings
 
 from .executor import Executor
 from .frames import parse_frames
-from .jobfile import JobRecord, frames_spec, job_path, read_job, render_command, settings_from_options, write_job
+from .jobfile import (
+    JobRecord,
+    frames_spec,
+    job_path,
+    read_job,
+    render_command,
+    scene_path,
+    settings_from_options,
+    write_job,
+)
 from .manifest import Manifest
 from .policy import RecyclePolicy
 from .runner import FarmReport
@@ -247,7 +256,7 @@ def record_for_job(job: RenderJob) -> JobRecord:
         "variant": job.variant, "view": s.view})
     settings["resolution_scale"] = s.resolution_scale  # no preset names it
     movie = job.movie or MovieSettings()
-    return JobRecord(scene=str(job.scene_path.resolve()), settings=settings,
+    return JobRecord(scene=scene_path(job.scene_path), settings=settings,
                      movie={"fps": movie.fps, "format": movie.format, "exposure": movie.exposure},
                      frames=[frames_spec(list(job.frames))], naming=job.frame_naming(), preprocessor=job.preprocessor)
 
@@ -331,7 +340,7 @@ def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
 
 
 def _open_manifest(job: RenderJob) -> Manifest:
-    manifest = Manifest(job.out, str(job.scene_path.resolve()))
+    manifest = Manifest(job.out, scene_path(job.scene_path))
     if job.moved_from is not None and manifest.recorded_scene == job.moved_from:
         manifest.recorded_scene = manifest.scene  # the scene file was moved: the job follows it (jobplan)
     if manifest.recorded_scene not in (None, manifest.scene):
@@ -358,7 +367,7 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict
         from .inline import InlineExecutor
 
         return InlineExecutor(job.scene, spec.mi, choice.variant, pose_cache)
-    setup = WorkerSetup(str(job.scene_path.resolve()), job.preprocessor, choice.variant, choice.llvm_path,
+    setup = WorkerSetup(scene_path(job.scene_path), job.preprocessor, choice.variant, choice.llvm_path,
                         spec.threads, scene=job.scene)
     if isinstance(spec, DaskCluster):
         from .dask_executor import DaskExecutor

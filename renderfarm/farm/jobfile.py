@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 import shlex
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
@@ -146,6 +147,13 @@ def _shown(value: Any) -> str:
     if isinstance(value, bool):
         return "on" if value else "off"
     return str(value)
+
+
+def scene_path(scene: str | Path) -> str:
+    """A scene file as a job records it: absolute, but symlinks kept (not Path.resolve): a frame's
+    seed derives from the scene's file name (frame.render.frame_seed), so the name it was rendered
+    by is the one every later run, status and the printed commands must use."""
+    return os.path.abspath(scene)
 
 
 def job_path(out: Path) -> Path:

@@ -28,7 +28,7 @@ from typing import Any
 from renderfarm.errors import RenderError
 
 from .frames import parse_frames
-from .jobfile import JobRecord, frames_spec, read_job
+from .jobfile import JobRecord, frames_spec, read_job, scene_path
 from .manifest import Manifest
 from .naming import LEGACY_NAMING, FrameNaming, default_naming
 
@@ -68,7 +68,7 @@ class RunPlan:
 def plan_run(request: RunRequest, default_frames: Callable[[], list[float]]) -> RunPlan:
     """The plan of a run (module docstring); RenderError where the run would mix sequences."""
     out = Path(request.out)
-    scene = str(Path(request.scene).resolve())
+    scene = scene_path(request.scene)
     existing = read_job(out)
     asked = parse_frames(request.frames_spec) if request.frames_spec is not None else None
     moved_from = None
@@ -76,8 +76,8 @@ def plan_run(request: RunRequest, default_frames: Callable[[], list[float]]) -> 
     if existing is not None and existing.scene != scene:
         if not Path(existing.scene).exists():
             moved_from, existing.scene = existing.scene, scene
-            notes.append(f"the job's scene {moved_from} is gone: the job follows {scene} now (frames whose pose "
-                         "did not change stay current)")
+            notes.append(f"the job's scene {moved_from} is gone: the job follows {scene} now (its frames stay "
+                         "current where the scene's file name and what it poses did not change)")
         elif not request.force:
             raise RenderError(f"{out} holds frames rendered from {existing.scene}, not {scene}; render into "
                               "another --out, or add --force to render the job's frames from this scene")

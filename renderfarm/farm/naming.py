@@ -239,7 +239,9 @@ LEGACY_NAMING = FrameNaming(LEGACY)
 def default_naming(scene_stem: str) -> FrameNaming:
     """The naming of a new folder without `--name`: `<scene stem>.####` (swing.0012.exr); call
     for_frames on it for a job with fractional frames. Characters a pattern may not hold (a
-    leading '.', control characters) are left out or replaced, so that any scene gets one."""
-    stem = _CONTROL.sub("_", scene_stem.replace("/", "_")).lstrip(".")
+    leading '.', control characters, the '#' and '%' that mean frame numbers) are left out or
+    replaced, so that any scene gets one."""
+    stem = _CONTROL.sub("_", scene_stem.replace("/", "_").replace("#", "_").replace("%", "_")).lstrip(".")
     stem = stem.encode("utf-8", "surrogateescape")[:MAX_PATTERN_BYTES - 5].decode("utf-8", "ignore")
-    return FrameNaming(f"{stem or 'frame'}.####")
+    stem = stem or "frame"
+    return FrameNaming.parse(f"{stem}.####")  # the rules --name has: what a job file is checked against

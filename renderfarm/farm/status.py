@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import re
+import shlex
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,12 +87,14 @@ class JobStatus:
     seconds_per_frame: float | None = None  # the measured mean it assumes
     running: LockHolder | None = None
     unchecked: str | None = None
+    scene_gone: bool = False  # the job's scene file is not where the job says: not complete, no command
 
     @property
     def complete(self) -> bool:
         """Every frame of the plan is done and current (as far as could be checked: see problems),
         and no render is running in the folder (it may still rewrite frames, or the movie)."""
-        return self.running is None and all(self.counts.get(state, 0) == 0 for state in STATES if state != "done")
+        return (self.running is None and not self.scene_gone
+                and all(self.counts.get(state, 0) == 0 for state in STATES if state != "done"))
 
     def to_json(self) -> dict[str, Any]:
         """The status as a JSON object: the summary, then every frame."""
@@ -246,6 +249,12 @@ def job_status(out: Path, *, check_current: bool = True, workers: int | None = N
     frames = [_frame_state(manifest, f, name, rec, current) for f, (name, rec) in records.items()]
     status = _summarize(out, scene, record, variant, frames, problems, workers)
     status.running, status.unchecked = running, unchecked
+    if record is not None and not Path(record.scene).exists():
+        # A command naming the lost file would fail; the job follows the scene at its new path.
+        status.finish_command = None
+        status.scene_gone = True
+        problems.append(f"to go on, give the scene's new path: `render-anim NEW/PATH/{Path(record.scene).name} "
+                        f"--out {shlex.quote(str(out.resolve()))}` (the job follows a moved scene)")
     if no_job_file is not None and status.finish_command:
         problems[no_job_file] += ", and the command below renders with the default settings"
     return status

@@ -128,6 +128,9 @@ def rerender_command(folder: Path, frames: list[float], *, force: bool | None = 
     scene = record.scene if record is not None else Manifest(folder).recorded_scene
     if not scene:
         raise RenderError(f"{folder}: neither its job file nor its manifest names the scene")
+    if not Path(scene).exists():  # a command naming it would fail: the job follows the scene's new path
+        raise RenderError(f"the job's scene {scene} is gone: render with its new path "
+                          f"(render-anim NEW/PATH/{Path(scene).name} --out {Path(folder).resolve()})")
     if force is None:
         force = bool(current_frames(folder, frames))
     # The folder as an absolute path: the command is pasted into other terminals, other folders.

@@ -487,3 +487,64 @@ def test_usage_errors_and_odd_values_under_log_json_and_in_names() -> None:
     assert FrameNaming.parse("shot.").filename(12) == "shot.0012.exr"
     with pytest.raises(RenderError, match="frame 1E[+]400 is too large"):
         parse_frames("1e400")
+
+
+# --- the third QA pass ---------------------------------------------------------------------------
+
+@pytest.mark.integration
+def test_a_scene_reached_through_a_symlink_stays_current(tmp_path: Path) -> None:
+    """The job recorded the symlink's target while the frames' seeds came from the link's name:
+    status called every frame stale and its command rendered them all again."""
+    scene = _swing_copy(tmp_path / "v")
+    link = tmp_path / "v" / "current.bsdl3"
+    link.symlink_to(scene.name)
+    out = tmp_path / "shot"
+    assert cli(str(link), "-f", "0-2", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    status = cli("status", str(out))
+    assert status.returncode == 0 and "3 done, 0 stale" in status.stdout, status.stdout
+    assert "0 rendered, 3 skipped" in cli(str(link), "-o", str(out), "--no-movie").stdout
+
+
+@pytest.mark.integration
+def test_odd_scene_names_and_minus_zero(tmp_path: Path) -> None:
+    scene = tmp_path / "sh#t 50%d.bsdl3"
+    scene.write_text(SWING.read_text())
+    out = tmp_path / "odd"
+    assert cli(str(scene), "-f", "-0,1", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    assert sorted(p.name for p in out.glob("*.exr")) == ["sh_t 50_d.0000.exr", "sh_t 50_d.0001.exr"]
+    again = cli(str(scene), "-f", "0", "-o", str(out), "--no-movie")  # -0 is frame 0: current
+    assert again.returncode == 0 and "0 rendered, 1 skipped" in again.stdout, again.stderr
+    assert cli("status", str(out)).returncode == 0
+
+
+@pytest.mark.integration
+def test_an_interrupted_forced_run_resumes_the_frames_it_had_not_finished(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-3", *SMALL, "-o", str(out), "--no-movie").returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "renderfarm.cli", str(SWING), "-o", str(out), "-j", "1", "--force",
+                             "--no-movie"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "2"})
+    stamp = (out / "swing.0001.exr").stat().st_mtime_ns
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (out / "swing.0001.exr").stat().st_mtime_ns == stamp:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    command = stderr.split("`", 2)[1]
+    assert shlex.split(command) == ["render-anim", str(SWING), "--frames", "2,3", "--out", str(out), "--force"]
+    resumed = cli(*shlex.split(command)[1:], "--no-movie")
+    assert resumed.returncode == 0 and "2 rendered, 0 skipped" in resumed.stdout
+
+
+@pytest.mark.integration
+def test_movie_output_suffix_chooses_the_format(tmp_path: Path) -> None:
+    out = tmp_path / "swing"
+    assert cli(str(SWING), "-f", "0-2", *SMALL, "-o", str(out), "--format", "mpg", "--no-movie").returncode == 0
+    made = cli("movie", str(out), "--output", str(tmp_path / "other.mp4"))
+    assert made.returncode == 0 and "does not end in" not in made.stderr, made.stderr
+    assert (tmp_path / "other.mp4").read_bytes()[4:8] == b"ftyp"  # an MP4, not MPEG-1

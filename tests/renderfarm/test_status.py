@@ -149,7 +149,9 @@ def test_a_scene_that_is_gone_or_broken_leaves_the_manifest_s_word(tmp_path: Pat
     assert [f.state for f in status.frames] == ["done"] * 2
     assert any("is gone" in p for p in status.problems)
     result = CliRunner().invoke(main, ["status", str(out)])
-    assert result.exit_code == 0 and "is gone" in result.output and "Traceback" not in result.output
+    # Not complete: nothing can tell, and nothing can go on, until the scene is found (its new path).
+    assert result.exit_code == 1 and "is gone" in result.output and "Traceback" not in result.output
+    assert "give the scene's new path" in result.output and "finish the job with" not in result.output
     # The headline does not call them current: nothing could say so.
     assert "done and current" not in result.output
     assert f"every frame is done; whether they are current is unknown: the scene {scene} is gone" in result.output
