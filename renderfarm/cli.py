@@ -1,12 +1,31 @@
 """The `render-anim` command line: parses options, builds a RenderJob (farm.job), prints its events
 and maps its report to an exit status. No rendering logic here: each command calls one function."""
 
+# ruff: noqa: E402 - the interrupt handling below is installed before the slow imports after it.
 from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+def _interrupted_while_starting(signum: int, frame: object) -> None:  # noqa: ARG001 - the signal module's
+    """Ctrl-C or SIGTERM before the command has even started (its imports take a few tenths of a
+    second): nothing was done, so say so and end, instead of Python's traceback from inside an
+    import. The render installs its own handling (_Interrupts) once it runs."""
+    name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+    sys.stderr.write(f"interrupted ({name}) while starting: nothing changed\n")
+    sys.stderr.flush()
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "render-anim":  # the command, not an import
+    signal.signal(signal.SIGINT, _interrupted_while_starting)
+    signal.signal(signal.SIGTERM, _interrupted_while_starting)
 
 import difflib
 import functools
 import json
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -408,18 +427,18 @@ def render(scene: str, **options: Any) -> None:
             click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
             return
         progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
-        stopped_by = _stop_on_sigterm()
-        events = _RenderEvents(progress, o.quiet, o.log_json)
+        interrupts = _Interrupts(o.log_json)
+        events = _RenderEvents(progress, o.quiet, o.log_json, on_start=interrupts.frames_begin)
         try:
             result = run_job(job, events)
         except KeyboardInterrupt:
             progress.close()
             resume = _resume_command(job, events.rendered)
             if o.log_json:
-                json_event("interrupted", {"out": str(job.out), "signal": stopped_by[0], "resume_command": resume})
+                json_event("interrupted", {"out": str(job.out), "signal": interrupts.came, "resume_command": resume})
             what = f"`{resume}` renders what is left" if resume else "run the same command to resume"
-            click.echo(f"interrupted ({stopped_by[0]}): finished frames are kept in {job.out}; {what}", err=True)
-            sys.exit(143 if stopped_by[0] == "SIGTERM" else 130)
+            click.echo(f"interrupted ({interrupts.came}): finished frames are kept in {job.out}; {what}", err=True)
+            sys.exit(interrupts.status)
     except (bsdl.BSDLError, RenderError, OSError) as err:
         if o.log_json:  # the stream says why it ends; the message itself follows on standard error
             text = err.format() if isinstance(err, bsdl.BSDLError) else _os_error(err) if isinstance(
@@ -443,20 +462,42 @@ def _resume_command(job: Any, rendered: set[float]) -> str | None:
     return render_command(job.record.scene, job.out)
 
 
-def _stop_on_sigterm() -> list[str]:
-    """SIGTERM (what `timeout`, systemd and farm managers send) ends a render as Ctrl-C does: the
-    workers stopped, finished frames kept, the resume command said. The returned list names the
-    signal that came (SIGINT unless SIGTERM)."""
-    import signal
+class _Interrupts:
+    """Ctrl-C (SIGINT) and SIGTERM (what `timeout`, systemd and farm managers send) during a
+    render. Until the first frame is handed out (the scene checked, Mitsuba imported: native code,
+    inside which a KeyboardInterrupt ends in a SystemError or an abort) they end the process at
+    once, with a line that says so: nothing is rendered yet, the workers die with it (their
+    PR_SET_PDEATHSIG), and so does the folder's lock. From then on they raise KeyboardInterrupt:
+    the run stops its workers, keeps its finished frames and says how to resume."""
 
-    came = ["SIGINT"]
+    def __init__(self, log_json: bool) -> None:
+        import signal
 
-    def on_term(signum: int, frame: Any) -> None:  # noqa: ARG001 - the signal module's signature
-        came[0] = "SIGTERM"
-        raise KeyboardInterrupt
+        self.came, self.started, self.log_json = "SIGINT", False, log_json
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
 
-    signal.signal(signal.SIGTERM, on_term)
-    return came
+    @property
+    def status(self) -> int:
+        """The exit status: 128 + the signal's number, as a shell reports it."""
+        return 143 if self.came == "SIGTERM" else 130
+
+    def frames_begin(self) -> None:
+        self.started = True
+
+    def _on_signal(self, signum: int, frame: Any) -> None:  # noqa: ARG002 - the signal module's signature
+        import signal
+
+        self.came = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+        if self.started:
+            raise KeyboardInterrupt
+        if self.log_json:
+            from renderfarm.farm.progress import json_event
+
+            json_event("interrupted", {"signal": self.came, "before_frames": True})
+        sys.stderr.write(f"interrupted ({self.came}) before any frame was rendered: nothing changed\n")
+        sys.stderr.flush()
+        os._exit(self.status)
 
 
 def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[str]) -> tuple[Any, list[str]]:
@@ -510,8 +551,9 @@ class _RenderEvents:
     on standard output (farm.progress.json_event: time-stamped), warnings included; a backend
     warning is also said on standard error, as without it."""
 
-    def __init__(self, progress: Any, quiet: bool, log_json: bool) -> None:
+    def __init__(self, progress: Any, quiet: bool, log_json: bool, on_start: Callable[[], None] | None = None) -> None:
         self.progress, self.quiet, self.log_json = progress, quiet, log_json
+        self.on_start = on_start  # called when frames begin to be handed out
         self.rendered: set[float] = set()  # the frames this run finished (what an interrupt keeps)
 
     @staticmethod
@@ -541,8 +583,11 @@ class _RenderEvents:
                 json_event("warning", data)
             if data["source"] == "backend" or not self.log_json:
                 self.progress.message(f"warning: {data['message']}")  # above the bar, which stays whole
-        elif kind == "start" and self.log_json:  # the settings the run renders with (the job file's)
-            json_event("start", data)
+        elif kind == "start":
+            if self.on_start is not None:
+                self.on_start()
+            if self.log_json:  # the settings the run renders with (the job file's)
+                json_event("start", data)
         elif kind == "executor" and self.log_json:
             json_event("executor", data)
         elif kind == "executor" and not self.quiet:

@@ -392,7 +392,7 @@ def test_sigterm_ends_a_render_like_ctrl_c_with_the_command_that_resumes_it(tmp_
 
     out = tmp_path / "swing"
     proc = subprocess.Popen([sys.executable, "-m", "renderfarm.cli", str(SWING), "-f", "0-3", *SMALL, "-o", str(out),
-                             "-j", "1", "--force", "--log-json", "--no-movie"], stdout=subprocess.PIPE,
+                             "-j", "1", "--log-json", "--no-movie"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "2"})
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (out / "swing.0001.exr").exists():
@@ -548,3 +548,26 @@ def test_movie_output_suffix_chooses_the_format(tmp_path: Path) -> None:
     made = cli("movie", str(out), "--output", str(tmp_path / "other.mp4"))
     assert made.returncode == 0 and "does not end in" not in made.stderr, made.stderr
     assert (tmp_path / "other.mp4").read_bytes()[4:8] == b"ftyp"  # an MP4, not MPEG-1
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_an_interrupt_at_any_moment_of_the_start_ends_cleanly(tmp_path: Path, signame: str) -> None:
+    """While Mitsuba was being imported a KeyboardInterrupt ended in 'SystemError: __import__
+    returned a result with an exception set' (Ctrl-C) or a nanobind abort, exit 134 (SIGTERM)."""
+    import signal
+    import time
+
+    # From 0.4 s: the command's own code runs by then (the interpreter's first ~0.15 s, before any
+    # of it, are Python's: a signal there ends it as any Python program).
+    for k, delay in enumerate((0.4, 0.6, 0.9, 1.3)):
+        proc = subprocess.Popen([sys.executable, "-m", "renderfarm.cli", str(SWING), "-f", "0-3", *SMALL,
+                                 "-o", str(tmp_path / f"run{k}"), "-j", "1", "--no-movie"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "RENDER_ANIM_TEST_HANG_FRAME": "0"})
+        time.sleep(delay)
+        proc.send_signal(getattr(signal, signame))
+        _, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == (143 if signame == "SIGTERM" else 130), (delay, stderr)
+        assert "Traceback" not in stderr and "Error" not in stderr and f"interrupted ({signame})" in stderr, stderr
+        assert "nothing changed" in stderr or "renders what is left" in stderr or "to resume" in stderr
