@@ -148,6 +148,11 @@ def main() -> None:
       render-anim pose SCENE --frame 12.5     what the renderer will see
       render-anim doctor                      checks ffmpeg, the backends, the denoiser, cpp
     """
+    # The start is over: each command handles interrupts its own way (render: _Interrupts; view
+    # ends its server on Ctrl-C), so Python's own handling is back.
+    if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 _scene_options = _options([
@@ -403,13 +408,20 @@ RENDER_OPTIONS = [
 @_user_errors
 def render(scene: str, **options: Any) -> None:
     """Render frames of SCENE into an EXR sequence in parallel, then assemble the movie."""
-    from renderfarm.farm.job import run_job
-    from renderfarm.farm.progress import Progress
-
     o = SimpleNamespace(**options)
     ctx = click.get_current_context()
     given = {name for name in options if ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)}
-    from renderfarm.farm.progress import json_event
+    interrupts = _Interrupts(o.log_json)  # from the parse on: a Ctrl-C then changes nothing
+    try:
+        return _render(scene, o, given, interrupts)
+    finally:
+        interrupts.restore()  # a render called in a longer-lived process (tests, scripts) leaves no handlers
+
+
+def _render(scene: str, o: SimpleNamespace, given: set[str], interrupts: _Interrupts) -> None:
+    """`render`'s body, with the interrupt handling installed (see render)."""
+    from renderfarm.farm.job import run_job
+    from renderfarm.farm.progress import Progress, json_event
 
     try:
         parsed = _parse(scene, o.strict, o.preprocessor)  # fail fast, before any worker starts
@@ -427,7 +439,6 @@ def render(scene: str, **options: Any) -> None:
             click.echo(json.dumps(plan.to_json()) if o.log_json else plan.text())
             return
         progress = Progress(len(job.frames), quiet=o.quiet, as_json=o.log_json)
-        interrupts = _Interrupts(o.log_json)
         events = _RenderEvents(progress, o.quiet, o.log_json, on_start=interrupts.frames_begin)
         try:
             result = run_job(job, events)
@@ -474,8 +485,12 @@ class _Interrupts:
         import signal
 
         self.came, self.started, self.log_json = "SIGINT", False, log_json
-        signal.signal(signal.SIGINT, self._on_signal)
-        signal.signal(signal.SIGTERM, self._on_signal)
+        self._previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore(self) -> None:
+        """The handlers from before, back."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
     @property
     def status(self) -> int:

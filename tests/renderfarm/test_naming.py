@@ -152,7 +152,7 @@ def test_bad_fields_are_render_errors() -> None:
 def test_default_naming_takes_any_scene_stem() -> None:
     assert default_naming("swing").filename(3.0) == "swing.0003.exr"
     assert default_naming("my.scene v2").filename(3.0) == "my.scene v2.0003.exr"
-    assert default_naming("take#2").filename(3.0) == "take#2.0003.exr"
+    assert default_naming("take#2").filename(3.0) == "take_2.0003.exr"  # a '#' would be a frame number
     assert default_naming("shot-").filename(3.0) == "shot-.0003.exr"
     assert default_naming(".hidden").filename(3.0) == "hidden.0003.exr"
     assert default_naming("").filename(3.0) == "frame.0003.exr"
