@@ -575,7 +575,7 @@ class ShaderChain:
     def colour(self, m, si, traced: float):  # noqa: ANN001, ANN201 - drjit namespace, interaction -> m.Array3f
         import drjit as dr
 
-        from .bsl.path_host import PathHost, _linear
+        from .bsl.path_host import ConstantMap, PathHost
 
         wpos, wnorm = m.Array3f64(si.p), m.Array3f64(si.sh_frame.n)
         d = si.to_world(si.wi)  # towards the ray's origin
@@ -583,7 +583,9 @@ class ShaderChain:
         rdir = -m.Array3f64(d)
         col = m.Array3f(*self.start)
         for step in self.steps:
-            onorm = dr.normalize(_linear(m, step.frame.n_to_obj, wnorm)) if step.frame.object_transformed else wnorm
+            # The normal in object coordinates: object -> world's transpose (MapTransforms.normal_to_object).
+            onorm = (dr.normalize(ConstantMap(m, step.frame.rows[1]).transposed(wnorm)) if step.frame.object_transformed
+                     else wnorm)
             host = PathHost(m, step.frame, wpos, wnorm, onorm, traced)
             col = step.program.run(host, col, wpos, wnorm, eye, rdir)
         return col

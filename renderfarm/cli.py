@@ -482,8 +482,6 @@ class _Interrupts:
     the run stops its workers, keeps its finished frames and says how to resume."""
 
     def __init__(self, log_json: bool) -> None:
-        import signal
-
         self.came, self.started, self.log_json = "SIGINT", False, log_json
         self._previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
 
@@ -501,8 +499,6 @@ class _Interrupts:
         self.started = True
 
     def _on_signal(self, signum: int, frame: Any) -> None:  # noqa: ARG002 - the signal module's signature
-        import signal
-
         self.came = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
         if self.started:
             raise KeyboardInterrupt
@@ -520,18 +516,18 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[s
     folder's job file (farm.jobplan: its settings unless an option given on the command line
     overrides one; an override that would mix settings in one sequence is refused)."""
     from renderfarm.farm.job import DaskCluster, LocalWorkers, default_frames, default_out, job_for_record
-    from renderfarm.farm.jobfile import settings_from_options
+    from renderfarm.farm.jobfile import SEQUENCE_KEYS, settings_from_options
     from renderfarm.farm.jobplan import RunRequest, plan_run
     from renderfarm.farm.naming import FrameNaming
     from renderfarm.farm.policy import RecyclePolicy
     from renderfarm.io.movie import MovieSettings
 
     out = Path(o.out_dir) if o.out_dir else default_out(scene)
-    values = {key: getattr(o, name) for name, key in _SEQUENCE_OPTIONS.items()}
+    values = {key: getattr(o, key) for key in SEQUENCE_KEYS}  # the options carry the job file's names
     values["resolution"] = _resolution(o.resolution)
     request = RunRequest(
         scene, out, settings_from_options(values),
-        given=frozenset(key for name, key in _SEQUENCE_OPTIONS.items() if name in given),
+        given=frozenset(given & SEQUENCE_KEYS.keys()),
         frames_spec=o.frames_spec, naming=FrameNaming.parse(o.name_pattern) if o.name_pattern is not None else None,
         movie={key: getattr(o, name) for name, key in _MOVIE_OPTIONS.items() if getattr(o, name) is not None},
         force=o.force, preprocessor=o.preprocessor)
@@ -552,11 +548,7 @@ def _render_job(scene: str, parsed: bsdl.Scene, o: SimpleNamespace, given: set[s
     return job, plan.notes
 
 
-# Render options that are recorded in the job file, by click parameter name -> job file key.
-_SEQUENCE_OPTIONS = {"quality": "quality", "resolution": "resolution", "spp": "spp", "max_depth": "max_depth",
-                     "denoise": "denoise", "denoise_quality": "denoise_quality", "time_limit": "time_limit",
-                     "seed": "seed", "motion_blur": "motion_blur", "shutter": "shutter", "compat": "compat",
-                     "integrator": "integrator", "variant": "variant", "view": "view"}
+# The movie options recorded in the job file, by click parameter name -> job file key.
 _MOVIE_OPTIONS = {"fps": "fps", "movie_format": "format", "exposure": "exposure"}
 
 

@@ -67,6 +67,39 @@ class Host(Protocol):
     def texel(self, image: Any, x: Any, y: Any) -> Any: ...  # §9.7 sampling of a loaded image
 
 
+class MapTransforms:
+    """Host's eight transforms (§7.2) from the four maps a host keeps in `_maps`: world -> object,
+    object -> world, object -> texture, texture -> object, each with `point(p)` (the affine map of
+    a point) and `transposed(n)` (the transpose of its linear part applied to n). A normal goes by
+    the inverse transpose of the points' map, which is the transpose of the opposite map."""
+
+    _maps: list
+
+    def to_object(self, p: Any) -> Any:
+        return self._maps[0].point(p)
+
+    def from_object(self, p: Any) -> Any:
+        return self._maps[1].point(p)
+
+    def normal_to_object(self, n: Any) -> Any:
+        return self._maps[1].transposed(n)
+
+    def normal_from_object(self, n: Any) -> Any:
+        return self._maps[0].transposed(n)
+
+    def to_texture(self, p: Any) -> Any:
+        return self._maps[2].point(p)
+
+    def from_texture(self, p: Any) -> Any:
+        return self._maps[3].point(p)
+
+    def normal_to_texture(self, n: Any) -> Any:
+        return self._maps[3].transposed(n)
+
+    def normal_from_texture(self, n: Any) -> Any:
+        return self._maps[2].transposed(n)
+
+
 @dataclass(slots=True)
 class Slot:
     """A variable: its name and declared kind (parameters and declarations; one per declarator)."""

@@ -16,17 +16,25 @@ from typing import Any
 
 import numpy as np
 
+from .compiler import MapTransforms
+
 LIGHT_DISTANCE = 1e6  # the stand-in light's distance along the normal: N.L = 1 to ~1e-12
 
 
-def _affine(m: Any, matrix: np.ndarray, p: Any) -> Any:
-    r = [[float(x) for x in row] for row in matrix[:3]]
-    return m.Array3f64(*(r[i][0] * p.x + r[i][1] * p.y + r[i][2] * p.z + r[i][3] for i in range(3)))
+class ConstantMap:
+    """A 4x4 column-vector affine map (p' = M @ [p, 1]) the same at every point, applied in
+    float64 with its entries as Python constants (MapTransforms' `point` and `transposed`)."""
 
+    def __init__(self, m: Any, rows: list[list[float]]) -> None:
+        self.m, self.r = m, rows
 
-def _linear(m: Any, matrix: np.ndarray, v: Any) -> Any:
-    r = [[float(x) for x in row] for row in matrix[:3]]
-    return m.Array3f64(*(r[i][0] * v.x + r[i][1] * v.y + r[i][2] * v.z for i in range(3)))
+    def point(self, p: Any) -> Any:
+        r = self.r
+        return self.m.Array3f64(*(r[i][0] * p.x + r[i][1] * p.y + r[i][2] * p.z + r[i][3] for i in range(3)))
+
+    def transposed(self, v: Any) -> Any:
+        r = self.r
+        return self.m.Array3f64(*(r[0][i] * v.x + r[1][i] * v.y + r[2][i] * v.z for i in range(3)))
 
 
 class PathFrame:
@@ -40,9 +48,9 @@ class PathFrame:
         self.from_obj = np.linalg.inv(self.to_obj)
         self.to_tex = np.asarray(object_to_texture, dtype=float)
         self.from_tex = np.linalg.inv(self.to_tex)
-        # Normals: n_object = inverse-transpose of the point map applied to n_world.
-        self.n_to_obj, self.n_from_obj = self.from_obj[:3, :3].T, self.to_obj[:3, :3].T
-        self.n_to_tex, self.n_from_tex = self.from_tex[:3, :3].T, self.to_tex[:3, :3].T
+        # The four maps' top rows as Python floats, once (ConstantMap; MapTransforms' order).
+        self.rows = [[[float(x) for x in row] for row in matrix[:3]]
+                     for matrix in (self.to_obj, self.from_obj, self.to_tex, self.from_tex)]
         self.object_transformed = not np.allclose(self.to_obj, np.eye(4), rtol=0.0, atol=0.0)
         self.texture_transformed = not np.allclose(self.to_tex, np.eye(4), rtol=0.0, atol=0.0)
         self.centre = tuple(float(c) for c in centre)
@@ -63,7 +71,7 @@ class PathFrame:
         return self._packed[key]
 
 
-class PathHost:
+class PathHost(MapTransforms):
     """A `materials.bsl.Host` for one texture of one batch of hits (see the module docstring)."""
 
     highlights = False  # builtins._sums: specular terms are the path tracer's job
@@ -77,30 +85,7 @@ class PathHost:
         self.object_transformed = frame.object_transformed
         self.texture_transformed = frame.texture_transformed
         self._onorm, self._traced, self._wpos = onorm, float(traced), wpos
-
-    def to_object(self, p: Any) -> Any:
-        return _affine(self.m, self.frame.to_obj, p)
-
-    def from_object(self, p: Any) -> Any:
-        return _affine(self.m, self.frame.from_obj, p)
-
-    def normal_to_object(self, n: Any) -> Any:
-        return _linear(self.m, self.frame.n_to_obj, n)
-
-    def normal_from_object(self, n: Any) -> Any:
-        return _linear(self.m, self.frame.n_from_obj, n)
-
-    def to_texture(self, p: Any) -> Any:
-        return _affine(self.m, self.frame.to_tex, p)
-
-    def from_texture(self, p: Any) -> Any:
-        return _affine(self.m, self.frame.from_tex, p)
-
-    def normal_to_texture(self, n: Any) -> Any:
-        return _linear(self.m, self.frame.n_to_tex, n)
-
-    def normal_from_texture(self, n: Any) -> Any:
-        return _linear(self.m, self.frame.n_from_tex, n)
+        self._maps = [ConstantMap(m, rows) for rows in frame.rows]
 
     def centre(self) -> Any:
         return self.m.Array3f64(*self.frame.centre)

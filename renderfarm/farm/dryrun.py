@@ -27,7 +27,7 @@ from typing import Any
 from renderfarm.errors import RenderError
 
 from .folderlock import lock_holder
-from .jobfile import JobRecord, frames_spec, job_path
+from .jobfile import JobRecord, frames_spec, job_path, scene_path
 from .manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest
 from .status import _running_text, format_duration
 
@@ -154,12 +154,12 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
     from bsdl.pose import pose
     from renderfarm.scene.translate import resolution_of
 
-    from .job import DaskCluster, InProcess, LocalWorkers, job_fingerprints
+    from .job import DaskCluster, InProcess, LocalWorkers, choose_backend, job_fingerprints, movie_path
 
     if not job.frames:
         raise RenderError("the job has no frames")
     frames = list(job.frames)
-    choice = _choose_backend(job)
+    choice = choose_backend(job)
     problems: list[str] = []
     if choice.warning:
         problems.append(choice.warning)
@@ -197,7 +197,7 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
     ordered = sorted(frames)
     movie = None
     if job.movie is not None:
-        movie = {"path": str(job.out.parent / f"{job.out.name}.{job.movie.format}"), "format": job.movie.format,
+        movie = {"path": str(movie_path(job.out, job.movie.format)), "format": job.movie.format,
                  "fps": job.movie.fps, "exposure": job.movie.exposure}
     report = DryRunReport(
         scene=str(job.scene_path), out=str(job.out), out_exists=job.out.exists(),
@@ -214,15 +214,6 @@ def dry_run(job: Any, record: JobRecord | None = None) -> DryRunReport:  # job: 
     return report
 
 
-def _choose_backend(job: Any):  # noqa: ANN202 - a backend.Choice
-    """The variant the run would render with (as run_job chooses it)."""
-    from renderfarm.scene import backend
-
-    from .job import InProcess
-
-    return backend.require_active() if isinstance(job.executor, InProcess) else backend.choose(job.variant)
-
-
 def _frames_to_render(job: Any, variant: str, naming: Any, pose_cache: dict, problems: list[str],
                       job_fingerprints: Any) -> tuple[list[float], int]:
     """(the frames a run would render, in the job's order, how many of them are current but
@@ -233,8 +224,8 @@ def _frames_to_render(job: Any, variant: str, naming: Any, pose_cache: dict, pro
     if not any((job.out / name).exists() for name in (MANIFEST_NAME, JOURNAL_NAME)):
         return frames, 0
     manifest = Manifest(job.out)
-    scene = str(job.scene_path.resolve())
-    if manifest.recorded_scene not in (None, scene):
+    scene = scene_path(job.scene_path)  # as the render compares it (symlinks kept; a moved scene followed)
+    if manifest.recorded_scene not in (None, scene, job.moved_from):
         if not every:
             problems.append(f"{job.out} holds frames rendered from {manifest.recorded_scene}, not {scene}: the "
                             "render would refuse it unless --force starts the folder afresh")

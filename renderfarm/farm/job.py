@@ -172,7 +172,7 @@ def run_job(job: RenderJob, on_event: EventSink | None = None) -> JobReport:
     # share one pose plan.
     pose_cache: dict = {}
     first = _first_pose(job, pose_cache)
-    choice = _choose_backend(job)
+    choice = choose_backend(job)
     if choice.warning:
         emit("warning", {"message": choice.warning, "source": "backend"})
     with output_lock(job.out):  # from before the manifest is read to the end, movie included
@@ -333,7 +333,8 @@ def _check_whitted_frame(choice, first) -> None:  # noqa: ANN001 - a backend.Cho
     texture_table(first)
 
 
-def _choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
+def choose_backend(job: RenderJob):  # noqa: ANN202 - a backend.Choice
+    """The backend a run of `job` renders with (the dry run asks the same)."""
     from renderfarm.scene import backend
 
     return backend.require_active() if isinstance(job.executor, InProcess) else backend.choose(job.variant)
@@ -385,8 +386,9 @@ def _start_executor(job: RenderJob, choice, manifest: Manifest, pose_cache: dict
     executor = LocalExecutor(setup, min(count, len(job.frames)), recycle_after=spec.recycle.after_frames,
                              recycle_growth=spec.recycle.growth_bytes, frame_timeout=spec.frame_timeout)
     # Frames already recorded as done probably need no worker at all.
+    naming = job.frame_naming()
     unrecorded = sum(1 for f in job.frames
-                     if getattr(manifest.frames.get(job.frame_naming().filename(f)), "status", None) != "done")
+                     if getattr(manifest.frames.get(naming.filename(f)), "status", None) != "done")
     executor.prestart(count if job.force else min(count, unrecorded))
     return executor
 
@@ -405,8 +407,8 @@ def _render_frames(job: RenderJob, choice, manifest: Manifest, executor: Executo
     out_abs = str(job.out.resolve())
     naming = job.frame_naming()
 
-    def task(f: float) -> FrameTask:
-        return FrameTask(f, out_abs, settings, job.motion_blur, job.shutter, job.base_seed, filename=naming.filename(f))
+    def task(f: float) -> FrameTask:  # named by runner.run, from the naming passed to it
+        return FrameTask(f, out_abs, settings, job.motion_blur, job.shutter, job.base_seed)
 
     return run(list(job.frames), fingerprints, manifest, executor, task, force=job.force, retries=job.retries,
                on_event=emit, naming=naming)
@@ -507,8 +509,9 @@ def make_movie(out: Path, record: JobRecord, settings: MovieSettings, manifest: 
     still = len(plan) == 1
     target = Path(path) if path else (present[0][1].with_suffix(".png") if still
                                        else movie_path(out, settings.format))
-    sources = [(f, str(p), getattr(manifest.frames.get(p.name), "fingerprint", None), p.stat().st_size,
-                p.stat().st_mtime_ns) for f, p in present]
+    stats = {p: p.stat() for _, p in present}
+    sources = [(f, str(p), getattr(manifest.frames.get(p.name), "fingerprint", None), stats[p].st_size,
+                stats[p].st_mtime_ns) for f, p in present]
     digest = hashlib.sha256(json.dumps([sources, asdict(settings), str(target)]).encode()).hexdigest()[:24]
     stale_note = None
     if stale:

@@ -47,7 +47,6 @@ SEQUENCE_KEYS: dict[str, str] = {
     "seed": "--seed", "motion_blur": "--motion-blur", "shutter": "--shutter", "compat": "--compat",
     "integrator": "--integrator", "variant": "--variant", "view": "--view",
 }
-MOVIE_KEYS: dict[str, str] = {"fps": "--fps", "format": "--format", "exposure": "--exposure"}
 
 
 def now_iso() -> str:
@@ -58,7 +57,7 @@ def now_iso() -> str:
 @dataclass(slots=True)
 class JobRecord:
     """What job.json says. `settings` holds the SEQUENCE_KEYS (options as given, None where the
-    preset or the scene decides), `movie` the MOVIE_KEYS, `frames` the specs of the plan."""
+    preset or the scene decides), `movie` the fps, format and exposure, `frames` the specs of the plan."""
 
     scene: str
     settings: dict[str, Any]
@@ -72,10 +71,7 @@ class JobRecord:
 
     def plan(self) -> list[float]:
         """Every frame of the job, sorted by value (the movie's order)."""
-        frames: set[float] = set()
-        for spec in self.frames:
-            frames.update(parse_frames(spec))
-        return sorted(frames)
+        return list(_plan(tuple(self.frames)))
 
     def with_frames(self, spec: str) -> JobRecord:
         """This job with `spec`'s frames in its plan (unchanged if they all are already)."""
@@ -117,6 +113,16 @@ class JobRecord:
         return {"format": FORMAT_VERSION, "scene": self.scene, "created": self.created, "updated": self.updated,
                 "frames": self.frames, "settings": self.settings, "movie": self.movie,
                 "naming": self.naming.to_json(), "preprocessor": self.preprocessor, "made_movie": self.made_movie}
+
+
+@functools.lru_cache(maxsize=16)
+def _plan(specs: tuple[str, ...]) -> tuple[float, ...]:
+    """The sorted frames of frame specs: a run asks for its job's plan many times (its checks, the
+    staleness, the movie), and a long job's specs take a while to expand."""
+    frames: set[float] = set()
+    for spec in specs:
+        frames.update(parse_frames(spec))
+    return tuple(sorted(frames))
 
 
 def _effective(settings: dict[str, Any]) -> tuple:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from materials.bsl.compiler import MapTransforms
 from renderfarm.scene import booga as B
 
 from .lanes import Affine, Hits, Rays, put, take
@@ -69,8 +70,9 @@ def _incoming_colour(frame: Any, hits: Hits, nodes: Any, start: Any, depth: int)
         frame.on_cell_plane = saved
 
 
-class WhittedHost:
-    """materials.bsl.Host over a batch of the whitted integrator's hits."""
+class WhittedHost(MapTransforms):
+    """materials.bsl.Host over a batch of the whitted integrator's hits (its transforms from the
+    node record's four maps: MapTransforms)."""
 
     def __init__(self, frame: Any, hits: Hits, nodes: Any, depth: int) -> None:
         from materials.bsl.values import Ops
@@ -91,32 +93,6 @@ class WhittedHost:
         self._centre = m.Array3f64(*(field(B.SHADER_CENTRE + k) for k in range(3)))
         self.object_transformed = field(B.SHADER_FLAGS) != 0.0
         self.texture_transformed = field(B.SHADER_FLAGS + 1) != 0.0
-
-    # ------------------------------------------------------------------ transforms (§7.2)
-
-    def to_object(self, p: Any) -> Any:
-        return self._maps[0].point(p)
-
-    def from_object(self, p: Any) -> Any:
-        return self._maps[1].point(p)
-
-    def normal_to_object(self, n: Any) -> Any:
-        return self._maps[1].transposed(n)
-
-    def normal_from_object(self, n: Any) -> Any:
-        return self._maps[0].transposed(n)
-
-    def to_texture(self, p: Any) -> Any:
-        return self._maps[2].point(p)
-
-    def from_texture(self, p: Any) -> Any:
-        return self._maps[3].point(p)
-
-    def normal_to_texture(self, n: Any) -> Any:
-        return self._maps[3].transposed(n)
-
-    def normal_from_texture(self, n: Any) -> Any:
-        return self._maps[2].transposed(n)
 
     def centre(self) -> Any:
         return self._centre
@@ -152,11 +128,11 @@ class WhittedHost:
         index = dr.compress(mask)
         if dr.width(index) == 0:
             return col
-        start = m.Array3f(take(dr, m.Array3f64(col) + dr.zeros(m.Array3f64, count), index))
+        result = m.Array3f64(col) + dr.zeros(m.Array3f64, count)  # Col per point: the start and a miss's colour
+        start64 = take(dr, result, index)
         rays = Rays(take(dr, origin, index), take(dr, direction, index), dr.full(m.Float, 1.0, dr.width(index)))
-        hit, seen = self.frame.trace(rays, self.depth + 1, start)
-        result = m.Array3f64(col) + dr.zeros(m.Array3f64, count)
-        put(dr, result, dr.select(hit, m.Array3f64(seen), take(dr, result, index)), index)
+        hit, seen = self.frame.trace(rays, self.depth + 1, m.Array3f(start64))
+        put(dr, result, dr.select(hit, m.Array3f64(seen), start64), index)
         return result
 
     def random(self, site: int) -> Any:

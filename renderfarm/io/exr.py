@@ -105,6 +105,27 @@ def read_exr(path: str | os.PathLike[str], layer: str | None = None) -> tuple[np
     return images[0], header
 
 
+def read_exr_header(path: str | os.PathLike[str]) -> tuple[tuple[int, int], dict[str, Any]]:
+    """((width, height), header) of an EXR, reading the header alone (no pixels: a movie checks
+    sizes and views before it encodes, the viewer shows provenance), its values as read_exr gives them."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path), header_only=True) as f:
+        header = _plain_header(f.header())  # a copy: the file's own lives only as long as the file is open
+    lo, hi = header["dataWindow"]
+    return (int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)), header
+
+
+def _plain_header(header: Any) -> dict[str, Any]:
+    """The header as a dict, one-element arrays as plain numbers."""
+    out = {}
+    for k, v in dict(header).items():
+        if isinstance(v, np.ndarray) and v.size == 1:
+            v = v.item()
+        out[k] = v
+    return out
+
+
 def read_exr_layers(path: str | os.PathLike[str], layers: list[str | None]) -> tuple[list[np.ndarray], dict[str, Any]]:
     """Several images of one EXR from a single read (None: the RGBA image), and the header."""
     import OpenEXR
@@ -123,12 +144,7 @@ def read_exr_layers(path: str | os.PathLike[str], layers: list[str | None]) -> t
                 order = LAYER_CHANNELS.get(layer, "RGBA")
                 names = [f"{layer}.{c}" for c in sorted(present, key=lambda c: order.find(c) % 99)]
             images.append(np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1))
-    out = {}
-    for k, v in header.items():
-        if isinstance(v, np.ndarray) and v.size == 1:
-            v = v.item()
-        out[k] = v
-    return images, out
+    return images, _plain_header(header)
 
 
 # Header attributes the EXR writer sets itself (not carried over when a file is rewritten).

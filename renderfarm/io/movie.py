@@ -29,7 +29,7 @@ import numpy as np
 
 from renderfarm.errors import RenderError
 
-from .exr import read_exr
+from .exr import read_exr, read_exr_header
 from .tonemap import to_display8
 from .views import DEFAULT_VIEW, check_view, header_view
 
@@ -201,17 +201,6 @@ def find_gaps(values: Sequence[float], step: float) -> tuple[list[float], int, l
     return missing, count, off_grid
 
 
-def _exr_header(path: Path) -> tuple[tuple[int, int], dict]:
-    """((width, height), the header) of an EXR, reading the header alone: size mismatches fail
-    before encoding, and the view is known before the first frame is shown."""
-    import OpenEXR
-
-    with OpenEXR.File(str(path), header_only=True) as f:
-        header = dict(f.header())  # a copy: the file's own lives only as long as the file is open
-    lo, hi = header["dataWindow"]
-    return (int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)), header
-
-
 def choose_view(recorded: Sequence[str], asked: str | None, notes: list[str]) -> str:
     """The one view a movie shows all its frames through: `asked` if given, else the one the
     frames record; when they disagree (frames rendered for another view stay current, since a
@@ -309,7 +298,7 @@ def assemble(frames: list[tuple[float, Path]], out_path: Path, settings: MovieSe
     views: list[str] = []
     for value, path in ordered:
         try:
-            size, header = _exr_header(path)
+            size, header = read_exr_header(path)
         except Exception as exc:
             raise MovieError(f"frame {_fmt(value)}: cannot read {path}: {exc}", unreadable=value) from None
         try:

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from renderfarm.errors import RenderError
 
 from .exr import read_exr
@@ -43,6 +45,15 @@ def write_still(exr_path: str | os.PathLike[str], png_path: str | os.PathLike[st
     """Write the EXR frame `exr_path` as the PNG `png_path` (atomically), through `view` (None:
     the one its header records), `max_size` pixels on its longer side at most (a thumbnail);
     returns the view used."""
+    pixels, used = still_image(exr_path, view=view, exposure=exposure, max_size=max_size)
+    write_png(png_path, pixels)
+    return used
+
+
+def still_image(exr_path: str | os.PathLike[str], *, view: str | None = None, exposure: float = 0.0,
+                max_size: int | None = None) -> tuple[np.ndarray, str]:
+    """(8-bit RGB pixels, the view used) of the EXR frame `exr_path` as a still shows it (see
+    write_still): what stills, thumbnails and the viewer's frames are made of."""
     if view is not None:
         check_view(view)
     try:
@@ -51,8 +62,7 @@ def write_still(exr_path: str | os.PathLike[str], png_path: str | os.PathLike[st
         raise RenderError(f"cannot read {exr_path}: {exc}") from None
     used = view or header_view(header, exr_path)
     rgb = rgba[..., :3] if max_size is None else shrink(rgba[..., :3], max_size)
-    write_png(png_path, to_display8(rgb, used, exposure))
-    return used
+    return to_display8(rgb, used, exposure), used
 
 
 def write_stills(pairs: Sequence[tuple[str | os.PathLike[str], str | os.PathLike[str]]], *, view: str | None = None,

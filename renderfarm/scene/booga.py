@@ -227,10 +227,10 @@ def load_shader(m: n.Shader) -> Any:
     images looked up beside it, then in the working directory; a program that cannot be compiled
     is a RenderError with the .bsl position and the scene line that uses it."""
     from materials import bsl
+    from materials.mapping import load_shader_program
 
     try:
-        return bsl.load_program(m.program_path, m.arguments, used_at=m.loc,
-                                search=(os.path.dirname(m.program_path), os.getcwd()))
+        return load_shader_program(m)  # the path tracer's loader: one search path, one cache entry
     except bsl.BSLError as err:
         raise RenderError(err.format()) from None
     except OSError as err:

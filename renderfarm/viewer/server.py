@@ -91,18 +91,12 @@ def frame_png(exr: Path, exposure: float = 0.0) -> bytes:
     brighter: the pixels renderfarm.io.stills.write_still would write."""
     from PIL import Image
 
-    from renderfarm.io.exr import read_exr
-    from renderfarm.io.tonemap import to_display8
-    from renderfarm.io.views import header_view
+    from renderfarm.io.stills import still_image
 
-    try:
-        rgba, header = read_exr(exr)
-    except Exception as exc:  # OpenEXR fails in many ways (missing, truncated, not an EXR)
-        raise RenderError(f"cannot read {exr}: {exc}") from None
+    pixels, _ = still_image(exr, exposure=exposure)
     buffer = io.BytesIO()
     # compress_level 1: a local page, where encoding time matters and size hardly does.
-    Image.fromarray(to_display8(rgba[..., :3], header_view(header, exr), exposure)).save(buffer, "PNG",
-                                                                                       compress_level=1)
+    Image.fromarray(pixels).save(buffer, "PNG", compress_level=1)
     return buffer.getvalue()
 
 
@@ -113,14 +107,14 @@ HEADER_FIELDS = ("variant", "view", "integrator", "spp_taken", "max_depth", "den
 
 def frame_header(exr: Path) -> dict[str, Any]:
     """The provenance in the EXR frame `exr`'s header (HEADER_FIELDS it has) and its size."""
-    from renderfarm.io.exr import read_exr
+    from renderfarm.io.exr import read_exr_header
 
     try:
-        rgba, header = read_exr(exr)  # the OpenEXR package's header-only read returns no attributes
+        (width, height), header = read_exr_header(exr)  # no pixels: provenance is all the header
     except Exception as exc:  # OpenEXR fails in many ways (missing, truncated, not an EXR)
         raise RenderError(f"cannot read {exr}: {exc}") from None
     found = {k: header[k] for k in HEADER_FIELDS if isinstance(header.get(k), (int, float, str))}
-    return {**found, "size": f"{rgba.shape[1]}x{rgba.shape[0]}"}
+    return {**found, "size": f"{width}x{height}"}
 
 
 def _inside(root: Path, name: str) -> Path:
